@@ -1,0 +1,82 @@
+"""Hub motion: the prescribed spin profiles and the description of how the hub moves.
+
+``HubMotion.kind`` is one of
+
+- ``"spinup"``: Kane's smooth spin-up, ω(t) = (Ω_s/T_s)[t − (T_s/2π) sin(2πt/T_s)] for
+  t < T_s and Ω_s after, parameters ``spinup.Omega_s`` and ``spinup.T_s``;
+- ``"constant"``: steady spin at ``hub.Omega``;
+- ``"input"``: planar spin rate and acceleration as unit inputs ``hub.omega``, ``hub.alpha``;
+- ``"input3d"``: general base motion as inputs: angular velocity ``hub.omega[1..3]``,
+  angular acceleration ``hub.alpha[1..3]`` and origin acceleration ``hub.accel[1..3]``
+  (inertial acceleration of the hub origin, hub-frame components);
+- ``"free"``: the spin angle and rate are states, ``hub.torque`` is an input and the hub
+  inertia ``hub.J`` a parameter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+KINDS = ("spinup", "constant", "input", "input3d", "free")
+
+
+@dataclass(frozen=True)
+class HubMotion:
+    """How the hub moves, with the default values of its parameters."""
+
+    kind: str = "spinup"
+    Omega_s: float = 4.0
+    T_s: float = 15.0
+    Omega: float = 4.0
+    J: float = 0.0
+    R: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown hub motion {self.kind!r}; allowed: {', '.join(KINDS)}")
+        for key in ("Omega_s", "T_s", "Omega", "J", "R"):
+            value = getattr(self, key)
+            if not math.isfinite(value):
+                raise ValueError(f"hub motion {key} must be finite, got {value!r}")
+        if self.T_s <= 0:
+            raise ValueError(f"spin-up time T_s must be > 0, got {self.T_s!r}")
+        if self.J < 0 or self.R < 0:
+            raise ValueError("hub inertia J and radius R must be >= 0")
+        if self.kind == "free" and self.J <= 0:
+            raise ValueError(f"a free hub needs an inertia J > 0, got {self.J!r}")
+
+    @property
+    def planar(self) -> bool:
+        return self.kind != "input3d"
+
+
+def kane_spinup(t, Omega_s, T_s):
+    """Kane's spin-up profile: (θ, ω, ω̇) at time ``t``; numbers, arrays or CasADi symbols."""
+    if isinstance(t, ca.MX | ca.SX) or isinstance(Omega_s, ca.MX | ca.SX):
+        phase = 2 * ca.pi * t / T_s
+        during = t < T_s
+        theta = ca.if_else(
+            during,
+            Omega_s / T_s * (t**2 / 2 + (T_s / (2 * ca.pi)) ** 2 * (ca.cos(phase) - 1)),
+            Omega_s * (t - T_s / 2),
+        )
+        omega = ca.if_else(
+            during, Omega_s / T_s * (t - T_s / (2 * ca.pi) * ca.sin(phase)), Omega_s
+        )
+        alpha = ca.if_else(during, Omega_s / T_s * (1 - ca.cos(phase)), 0)
+        return theta, omega, alpha
+    t = np.asarray(t, dtype=float)
+    phase = 2 * np.pi * t / T_s
+    during = t < T_s
+    theta = np.where(
+        during,
+        Omega_s / T_s * (t**2 / 2 + (T_s / (2 * np.pi)) ** 2 * (np.cos(phase) - 1)),
+        Omega_s * (t - T_s / 2),
+    )
+    omega = np.where(during, Omega_s / T_s * (t - T_s / (2 * np.pi) * np.sin(phase)), Omega_s)
+    alpha = np.where(during, Omega_s / T_s * (1 - np.cos(phase)), 0.0)
+    return theta, omega, alpha
