@@ -68,7 +68,9 @@ class BeamProperties:
     @property
     def mass(self) -> float:
         """Total mass (kg)."""
-        integral = np.polynomial.polynomial.polyval(1.0, np.polynomial.polynomial.polyint(self.rhoA_shape))
+        integral = np.polynomial.polynomial.polyval(
+            1.0, np.polynomial.polynomial.polyint(self.rhoA_shape)
+        )
         return self.rhoA * self.L * float(integral)
 
     def first_bending_frequency(self) -> float:
@@ -87,9 +89,7 @@ PRESETS: dict[str, BeamProperties] = {
     # Kane, Ryan & Banerjee (1987), the spin-up beam used by later studies.
     "kane1987": BeamProperties(L=10.0, rhoA=1.2, EI=1.4e4, EA=2.8e7, name="kane1987"),
     # Wu & Haug (1988): aluminium, E = 6.8952e10 Pa, A = 7.2968e-5 m², I = 8.2189e-9 m⁴.
-    "wu_haug1988": BeamProperties(
-        L=8.0, rhoA=0.20188, EI=566.71, EA=5.0313e6, name="wu_haug1988"
-    ),
+    "wu_haug1988": BeamProperties(L=8.0, rhoA=0.20188, EI=566.71, EA=5.0313e6, name="wu_haug1988"),
 }
 
 

@@ -64,9 +64,7 @@ def kane_spinup(t, Omega_s, T_s):
             Omega_s / T_s * (t**2 / 2 + (T_s / (2 * ca.pi)) ** 2 * (ca.cos(phase) - 1)),
             Omega_s * (t - T_s / 2),
         )
-        omega = ca.if_else(
-            during, Omega_s / T_s * (t - T_s / (2 * ca.pi) * ca.sin(phase)), Omega_s
-        )
+        omega = ca.if_else(during, Omega_s / T_s * (t - T_s / (2 * ca.pi) * ca.sin(phase)), Omega_s)
         alpha = ca.if_else(during, Omega_s / T_s * (1 - ca.cos(phase)), 0)
         return theta, omega, alpha
     t = np.asarray(t, dtype=float)

@@ -18,7 +18,9 @@ from functools import cached_property
 
 import casadi as ca
 
-NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?)*$")
+NAME_PATTERN = re.compile(
+    r"^[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?)*$"
+)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,30 @@
+"""Every formulation of Sharf's classification, one module each, registered by key."""
+
+from . import (  # noqa: F401  (importing registers them, in the order of DESIGN's table)
+    banerjee,
+    conventional,
+    hanagud_sarkar,
+    kane,
+    kaza_kvaternik,
+    laskin,
+    likins,
+    nonlinear,
+    vigneron,
+)
+from .base import REGISTRY, Formulation, get
+
+# The order of DESIGN's table, used for listings and plots.
+KEYS: tuple[str, ...] = (
+    "conventional",
+    "kane",
+    "hanagud_sarkar",
+    "likins",
+    "vigneron",
+    "kaza_kvaternik",
+    "laskin",
+    "banerjee",
+    "nonlinear",
+)
+assert set(KEYS) == set(REGISTRY), "every registered formulation is listed in KEYS"
+
+__all__ = ["KEYS", "REGISTRY", "Formulation", "get"]

@@ -1,0 +1,61 @@
+"""Laskin, Likins & Longman's quasi-steady axial field (Sharf §4.1, DF-2 / displacement).
+
+u = u_qs + u_t (Eq. 36): the transient u_t is a modal coordinate and the quasi-steady
+stretch u_qs is given, the solution of EA u_qs'' = −p with the centripetal load density
+p = ρ(R + x + u_qs)(ω₂² + ω₃²) of the *current* hub rates (Eqs. 38-39), solved here as a
+convergent series in ρΩ²L²/EA. Its load P_qs = EA u_qs' enters the elastic forces through
+∫P_qs[u_t' + ½(v'² + w'²)]: the first part balances the centrifugal load on u_t (so u_t is
+transient only), the second is the geometric stiffness G_ij of Laskin's Eqs. 23-25.
+Linear in the coordinates, with coefficients that follow the hub rates; the hub itself
+never feels these forces, so a free hub conserves angular momentum but not energy.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .base import Formulation, register
+
+
+def _load_terms(ctx) -> list[tuple[ca.SX, object]]:
+    spin_squared = ctx.omega[1] ** 2 + ctx.omega[2] ** 2
+    load_ratio = ctx.rhoA * spin_squared * ctx.L**2 / ctx.EA
+    terms = []
+    for n, (g_r, g_l, _, _) in enumerate(ctx.quasi_steady_series, start=1):
+        factor = ctx.EA / ctx.L * load_ratio**n
+        terms += [(factor * ctx.R, g_r), (factor * ctx.L, g_l)]
+    return terms
+
+
+def quasi_steady_energy(ctx) -> ca.SX:
+    """∫P_qs [u_t' + ½(v'² + w'²)] dx."""
+    terms = _load_terms(ctx)
+    return ctx.axial_work(terms) + ctx.slope_energy(terms)
+
+
+def quasi_steady_tip_stretch(ctx) -> ca.SX:
+    """u_qs(L), added to the transient tip displacement."""
+    spin_squared = ctx.omega[1] ** 2 + ctx.omega[2] ** 2
+    load_ratio = ctx.rhoA * spin_squared * ctx.L**2 / ctx.EA
+    total = ca.SX(0)
+    for n, (_, _, a_r, a_l) in enumerate(ctx.quasi_steady_series, start=1):
+        total += load_ratio**n * (ctx.R * a_r + ctx.L * a_l)
+    return total
+
+
+LASKIN = register(
+    Formulation(
+        key="laskin",
+        school="Laskin, Likins & Longman",
+        reference="Laskin, Likins & Longman 1983; Sharf Eqs. 36-39",
+        classification="DF-2 / displacement",
+        axial="displacement",
+        axial_coordinate="ut",
+        axial_strain="linear",
+        stiffening=quasi_steady_energy,
+        tip_axial_offset=quasi_steady_tip_stretch,
+        stiffening_enters="u_qs' from the quasi-steady solution of EA u_qs'' = −p (Eqs. 38-39)",
+        character="linear, depends on rates",
+        energy_conserving=False,
+    )
+)

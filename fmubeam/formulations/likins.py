@@ -1,0 +1,41 @@
+"""Likins, Barbera & Baddeley's steady axial load (Sharf §3.1, DF-1 / SE-1 simplified).
+
+The axial coordinate is dropped (assumption II) and of the nonlinear strain energy only the
+term ½∫P(v'² + w'²) survives (Eqs. 24-26), with the axial load frozen at its steady value
+for a nominal constant spin Ω (Eq. 27, here with the hub radius):
+P(x) = ρΩ² ∫ₓᴸ (R + ζ) dζ. Linear, with constant coefficients: exact only once the spin
+is steady at the nominal rate, too stiff before. The nominal rate is the parameter
+``likins.Omega`` (default: the scene's final spin rate).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .base import Formulation, register
+
+
+def steady_load_energy(ctx) -> ca.SX:
+    """½∫P(x)(v'² + w'²) dx with P from the nominal spin ``likins.Omega``."""
+    omega = ctx.parameter(
+        "likins.Omega", ctx.nominal_spin, "rad/s", "nominal spin rate of the steady axial load"
+    )
+    g_r, g_l = ctx.load_shapes
+    factor = ctx.rhoA * omega**2 * ctx.L
+    return ctx.slope_energy([(factor * ctx.R, g_r), (factor * ctx.L, g_l)])
+
+
+LIKINS = register(
+    Formulation(
+        key="likins",
+        school="Likins, Barbera & Baddeley",
+        reference="Likins, Barbera & Baddeley 1973; Sharf Eqs. 24-27",
+        classification="DF-1 / SE-1 simplified",
+        axial="rigid",
+        axial_coordinate=None,
+        axial_strain=None,
+        stiffening=steady_load_energy,
+        stiffening_enters="½∫P(x)(v'² + w'²), P from a nominal constant spin Ω (Eq. 27)",
+        character="linear; exact only at steady spin",
+    )
+)
