@@ -1,0 +1,520 @@
+"""Time integration of the geometrically exact beam on a spinning hub.
+
+The beam coordinates q (see :mod:`fmubeam.reference.element`) are hub-frame positions and
+tangents, so the inertial velocity of the material point with coordinates r is
+ṙ + ω ẑ × r, which in the coordinates is q̇ + ω Ĵ q (Ĵ turns every 2-vector by 90°).
+Lagrange's equations of T = ½(q̇ + ωĴq)ᵀM(q̇ + ωĴq) and the exact strain energy U give
+
+    M (q̈ + 2ω Ĵ q̇ + ω̇ Ĵ q − ω² q) + ∂U/∂q = 0      (Coriolis, Euler, centrifugal terms)
+
+for the coordinates not fixed by the clamp at (R, 0) with tangent (1, 0). The angular
+momentum about the spin axis is H = (J + qᵀMq) ω + qᵀĴᵀM q̇; for a free hub its balance
+Ḣ = τ is the equation of the spin angle θ (ω = θ̇):
+
+    (J + qᵀMq) θ̈ + qᵀĴᵀM q̈ + 2 (qᵀM q̇) θ̇ = τ.
+
+For a prescribed hub the same expression Ḣ is the torque needed to drive it.
+
+The integrator is the generalised-α method in the form of Arnold & Brüls (2007): the
+equations are satisfied exactly at every step end, the accelerations that enter the
+Newmark update are filtered. With the Chung-Hulbert parameters for a spectral radius ρ∞ it
+is second-order accurate, damps the unresolved axial modes and leaves the resolved
+bending modes nearly untouched. Each step is solved by Newton's method with the exact
+tangent.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fmubeam.beam import BeamProperties
+from fmubeam.hub import HubMotion, kane_spinup
+from fmubeam.reference.element import (
+    COORDINATES_PER_NODE,
+    BeamMesh,
+    build_mesh,
+    internal_force_and_tangent,
+    strain_energy,
+)
+
+INITIAL_STATES = ("undeformed", "steady")
+SUPPORTED_HUB_KINDS = ("spinup", "constant", "input", "free")
+
+
+@dataclass(frozen=True)
+class GeneralizedAlpha:
+    """Chung-Hulbert parameters of the generalised-α method for a spectral radius ρ∞."""
+
+    rho_inf: float
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.rho_inf <= 1.0):
+            raise ValueError(f"rho_inf must be in [0, 1], got {self.rho_inf!r}")
+
+    @property
+    def alpha_m(self) -> float:
+        return (2 * self.rho_inf - 1) / (self.rho_inf + 1)
+
+    @property
+    def alpha_f(self) -> float:
+        return self.rho_inf / (self.rho_inf + 1)
+
+    @property
+    def gamma(self) -> float:
+        return 0.5 + self.alpha_f - self.alpha_m
+
+    @property
+    def beta(self) -> float:
+        return 0.25 * (self.gamma + 0.5) ** 2
+
+
+@dataclass
+class ConvergenceEstimate:
+    """How much the finest of a sequence of refined runs may still be wrong.
+
+    Each level halves the element length and the time step of the previous one. Errors are
+    Richardson estimates |f_fine − f_previous| / (2^p − 1) with the order p observed from
+    three levels when that is sensible (0.5 ≤ p ≤ 6), else the nominal order 2 of the time
+    integrator (the element converges faster in space).
+    """
+
+    levels: tuple[tuple[int, float], ...]
+    peak_tip_v: tuple[float, ...]
+    peak_time: tuple[float, ...]
+    order: float
+    observed_order: float | None
+    peak_error: float
+    tip_v_error: float
+    tip_u_error: float
+    extrapolated_peak_tip_v: float
+    wall_time: float
+
+    @property
+    def peak_relative_error(self) -> float:
+        return self.peak_error / abs(self.peak_tip_v[-1]) if self.peak_tip_v[-1] else math.inf
+
+
+@dataclass
+class ReferenceResult:
+    """Time histories of a reference run, sampled at the output times, hub-frame values.
+
+    ``tip_u`` is the axial and ``tip_v`` the in-plane tip displacement relative to the
+    straight beam along the hub x-axis; ``torque`` is the torque on the hub (needed for a
+    prescribed motion, the input for a free hub); ``H`` the angular momentum about the spin
+    axis; ``work`` the work done by the hub torque since the start.
+    """
+
+    t: np.ndarray
+    tip_u: np.ndarray
+    tip_v: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    alpha: np.ndarray
+    torque: np.ndarray
+    H: np.ndarray
+    kinetic_energy: np.ndarray
+    strain_energy: np.ndarray
+    work: np.ndarray
+    n_elements: int
+    dt: float
+    rho_inf: float
+    hub_kind: str
+    wall_time: float
+    newton_iterations: int
+    error: ConvergenceEstimate | None = field(default=None)
+
+    @property
+    def total_energy(self) -> np.ndarray:
+        return self.kinetic_energy + self.strain_energy
+
+    def peak_tip_v(self) -> tuple[float, float]:
+        """Signed value and time of the largest |tip v|, refined by a parabola through the
+        three samples around the largest one."""
+        return peak_of(self.t, self.tip_v)
+
+
+def peak_of(t: np.ndarray, values: np.ndarray) -> tuple[float, float]:
+    """Signed extreme of ``values`` (largest magnitude) and its time, parabola-refined."""
+    k = int(np.argmax(np.abs(values)))
+    if 0 < k < len(values) - 1:
+        y0, y1, y2 = values[k - 1], values[k], values[k + 1]
+        curvature = y0 - 2 * y1 + y2
+        if curvature != 0.0:
+            shift = 0.5 * (y0 - y2) / curvature
+            if abs(shift) <= 1.0:
+                step = 0.5 * (t[k + 1] - t[k - 1])
+                return float(y1 - 0.25 * (y0 - y2) * shift), float(t[k] + shift * step)
+    return float(values[k]), float(t[k])
+
+
+# --- hub motion -------------------------------------------------------------------------
+
+ScalarFunction = Callable[[float], float]
+
+
+def _check_callable(name: str, function: object, kind: str) -> ScalarFunction:
+    if not callable(function):
+        raise ValueError(f"hub kind {kind!r} needs a callable {name}(t), got {function!r}")
+    return function  # type: ignore[return-value]
+
+
+def _prescribed_rates(
+    hub: HubMotion, omega: ScalarFunction | None, alpha: ScalarFunction | None
+) -> tuple[Callable[[float], tuple[float, float]], Callable[[float], float] | None]:
+    """(ω(t), ω̇(t)) of a prescribed hub, and θ(t) when it has a closed form."""
+    if hub.kind == "spinup":
+
+        def rates(t: float) -> tuple[float, float]:
+            _, w, a = kane_spinup(t, hub.Omega_s, hub.T_s)
+            return float(w), float(a)
+
+        def angle(t: float) -> float:
+            return float(kane_spinup(t, hub.Omega_s, hub.T_s)[0])
+
+        return rates, angle
+    if hub.kind == "constant":
+        return (lambda t: (hub.Omega, 0.0)), (lambda t: hub.Omega * t)
+    omega_function = _check_callable("omega", omega, hub.kind)
+    alpha_function = _check_callable("alpha", alpha, hub.kind)
+    return (lambda t: (float(omega_function(t)), float(alpha_function(t)))), None
+
+
+# --- equations of motion ------------------------------------------------------------------
+
+
+class _BeamOnHub:
+    """The discretised equations, written as a residual R(z, ż, z̈, t) with its Jacobians."""
+
+    def __init__(self, mesh: BeamMesh, J: float) -> None:
+        self.mesh = mesh
+        self.J = J
+        self.mass = mesh.mass
+        self.mass_rotation = mesh.mass @ mesh.rotation  # MĴ (= ĴM)
+        self.free = slice(COORDINATES_PER_NODE, mesh.n_dofs)
+        self.q_clamped = mesh.undeformed()
+
+    def full(self, free_values: np.ndarray, clamp_values: np.ndarray | None = None) -> np.ndarray:
+        """Full coordinate vector from the free part (the clamp part fixed or zero)."""
+        vector = np.zeros(self.mesh.n_dofs) if clamp_values is None else clamp_values.copy()
+        vector[self.free] = free_values
+        return vector
+
+    def positions(self, z: np.ndarray) -> np.ndarray:
+        return self.full(z[: self.n_beam], self.q_clamped)
+
+    @property
+    def n_beam(self) -> int:
+        return self.mesh.n_dofs - COORDINATES_PER_NODE
+
+    def angular_momentum(self, q: np.ndarray, qd: np.ndarray, omega: float) -> float:
+        """H = (J + qᵀMq) ω + qᵀĴᵀM q̇."""
+        return float((self.J + q @ self.mass @ q) * omega - q @ self.mass_rotation @ qd)
+
+    def torque(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, w: float, a: float) -> float:
+        """Ḣ = (J + qᵀMq) ω̇ + 2 (qᵀMq̇) ω + qᵀĴᵀM q̈."""
+        Mq = self.mass @ q
+        return float((self.J + q @ Mq) * a + 2 * (Mq @ qd) * w - q @ self.mass_rotation @ qdd)
+
+    def kinetic_energy(self, q: np.ndarray, qd: np.ndarray, omega: float) -> float:
+        velocity = qd + omega * (self.mesh.rotation @ q)
+        return float(0.5 * velocity @ self.mass @ velocity + 0.5 * self.J * omega**2)
+
+    def beam_terms(
+        self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, w: float, a: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Residual of the beam equations (free rows) and the elastic tangent (full)."""
+        force, stiffness = internal_force_and_tangent(self.mesh, q)
+        inertia = self.mass @ (qdd - w**2 * q) + self.mass_rotation @ (2 * w * qd + a * q)
+        return (inertia + force)[self.free], stiffness, force
+
+
+class _PrescribedHub(_BeamOnHub):
+    """Unknowns z: the free beam coordinates; ω(t), ω̇(t) given."""
+
+    def __init__(self, mesh: BeamMesh, J: float, rates: Callable[[float], tuple[float, float]]):
+        super().__init__(mesh, J)
+        self.rates = rates
+
+    def state(self, z, zd, zdd, t):
+        q = self.positions(z)
+        w, a = self.rates(t)
+        return q, self.full(zd), self.full(zdd), w, a
+
+    def residual(self, z, zd, zdd, t):
+        q, qd, qdd, w, a = self.state(z, zd, zdd, t)
+        residual, stiffness, _ = self.beam_terms(q, qd, qdd, w, a)
+        f = self.free
+        M = self.mass[f, f]
+        K = stiffness[f, f] + a * self.mass_rotation[f, f] - w**2 * M
+        C = 2 * w * self.mass_rotation[f, f]
+        return residual, K, C, M
+
+
+class _FreeHub(_BeamOnHub):
+    """Unknowns z: the free beam coordinates and the spin angle θ (last); τ(t) given."""
+
+    def __init__(self, mesh: BeamMesh, J: float, torque: Callable[[float], float]):
+        super().__init__(mesh, J)
+        self.applied_torque = torque
+
+    def state(self, z, zd, zdd, t):
+        n = self.n_beam
+        return self.positions(z), self.full(zd[:n]), self.full(zdd[:n]), zd[n], zdd[n]
+
+    def residual(self, z, zd, zdd, t):
+        n = self.n_beam
+        f = self.free
+        q, qd, qdd, w, a = self.state(z, zd, zdd, t)
+        beam_residual, stiffness, _ = self.beam_terms(q, qd, qdd, w, a)
+        Mq = self.mass @ q
+        Mqd = self.mass @ qd
+        MJq = self.mass_rotation @ q
+        MJqd = self.mass_rotation @ qd
+        MJqdd = self.mass_rotation @ qdd
+        hub_residual = (
+            (self.J + q @ Mq) * a + MJq @ qdd + 2 * (q @ Mqd) * w - self.applied_torque(t)
+        )
+        residual = np.append(beam_residual, hub_residual)
+
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n] = self.mass[f, f]
+        M[:n, n] = MJq[f]
+        M[n, :n] = MJq[f]
+        M[n, n] = self.J + q @ Mq
+
+        C = np.zeros((n + 1, n + 1))
+        C[:n, :n] = 2 * w * self.mass_rotation[f, f]
+        C[:n, n] = 2 * MJqd[f] - 2 * w * Mq[f]
+        C[n, :n] = 2 * w * Mq[f]
+        C[n, n] = 2 * (q @ Mqd)
+
+        K = np.zeros((n + 1, n + 1))
+        K[:n, :n] = stiffness[f, f] + a * self.mass_rotation[f, f] - w**2 * self.mass[f, f]
+        K[n, :n] = (2 * a * Mq - MJqdd + 2 * w * Mqd)[f]
+        return residual, K, C, M
+
+
+# --- static equilibrium in steady spin ------------------------------------------------------
+
+
+def steady_spin_coordinates(
+    mesh: BeamMesh, Omega: float, *, tolerance: float = 1e-12, max_iterations: int = 50
+) -> np.ndarray:
+    """Full coordinates of the relative equilibrium at spin rate Ω: ∂U/∂q = Ω² M q."""
+    model = _BeamOnHub(mesh, 0.0)
+    f = model.free
+    q = mesh.undeformed()
+    scale = _increment_scale(mesh, with_hub=False)
+    for _ in range(max_iterations):
+        force, stiffness = internal_force_and_tangent(mesh, q)
+        residual = (force - Omega**2 * (mesh.mass @ q))[f]
+        tangent = stiffness[f, f] - Omega**2 * mesh.mass[f, f]
+        step = np.linalg.solve(tangent, -residual)
+        q[f] += step
+        if np.max(np.abs(step) * scale) < tolerance:
+            return q
+    raise RuntimeError(
+        f"steady-spin equilibrium at Omega = {Omega} did not converge in {max_iterations} "
+        "Newton iterations (is the spin above the beam's centrifugal buckling limit?)"
+    )
+
+
+def _increment_scale(mesh: BeamMesh, *, with_hub: bool) -> np.ndarray:
+    """Weights that make Newton increments dimensionless: positions / L, tangents and θ as is."""
+    scale = np.ones(mesh.n_dofs - COORDINATES_PER_NODE)
+    scale[0::4] = scale[1::4] = 1.0 / mesh.beam.L
+    return np.append(scale, 1.0) if with_hub else scale
+
+
+# --- the simulation -----------------------------------------------------------------------
+
+
+def _check_positive(name: str, value: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return value
+
+
+def simulate_reference(
+    beam: BeamProperties,
+    hub: HubMotion,
+    *,
+    t_end: float = 30.0,
+    n_elements: int = 16,
+    dt: float = 0.01,
+    output_interval: float | None = None,
+    rho_inf: float = 0.9,
+    omega: ScalarFunction | None = None,
+    alpha: ScalarFunction | None = None,
+    torque: ScalarFunction | None = None,
+    initial_omega: float = 0.0,
+    initial: str = "undeformed",
+    newton_tolerance: float = 1e-10,
+    max_newton_iterations: int = 25,
+) -> ReferenceResult:
+    """Simulate the beam on its hub from t = 0 to ``t_end`` with the exact beam elements.
+
+    ``hub.kind`` chooses the hub motion: ``"spinup"`` (Kane's profile with ``hub.Omega_s``,
+    ``hub.T_s``), ``"constant"`` (``hub.Omega``), ``"input"`` (callables ``omega(t)`` and
+    ``alpha(t)``) or ``"free"`` (inertia ``hub.J``, applied torque ``torque(t)``, zero if
+    not given, spin rate ``initial_omega`` at t = 0). A prescribed hub may have an inertia
+    ``hub.J`` too; the torque output then includes J ω̇. The beam is clamped at (``hub.R``, 0).
+
+    The beam starts straight and at rest in the hub frame (``initial="undeformed"``) or in
+    its steady-spin equilibrium at the initial spin rate (``initial="steady"``).
+
+    Outputs are sampled every ``output_interval`` (default ``dt``); the step actually used
+    is ``dt`` reduced, if needed, so that a whole number of steps fits in each interval.
+    ``rho_inf`` is the spectral radius of the generalised-α method at infinite frequency.
+    """
+    if hub.kind not in SUPPORTED_HUB_KINDS:
+        raise ValueError(
+            f"the reference solver is planar; hub kind {hub.kind!r} is not supported, "
+            f"allowed: {', '.join(SUPPORTED_HUB_KINDS)}"
+        )
+    if initial not in INITIAL_STATES:
+        raise ValueError(f"initial must be one of {INITIAL_STATES}, got {initial!r}")
+    t_end = _check_positive("t_end", t_end)
+    dt = _check_positive("dt", dt)
+    output_interval = (
+        dt if output_interval is None else _check_positive("output_interval", output_interval)
+    )
+    if not math.isfinite(initial_omega):
+        raise ValueError(f"initial_omega must be finite, got {initial_omega!r}")
+    scheme = GeneralizedAlpha(rho_inf)
+
+    started = time.perf_counter()
+    mesh = build_mesh(beam, R=hub.R, n_elements=n_elements)
+    if hub.kind == "free":
+        torque_function = (
+            (lambda t: 0.0) if torque is None else _check_callable("torque", torque, "free")
+        )
+        model: _PrescribedHub | _FreeHub = _FreeHub(mesh, hub.J, torque_function)
+        angle_function = None
+        spin0 = float(initial_omega)
+    else:
+        if torque is not None:
+            raise ValueError("a torque input needs a free hub (hub kind 'free')")
+        rates, angle_function = _prescribed_rates(hub, omega, alpha)
+        model = _PrescribedHub(mesh, hub.J, rates)
+        spin0 = rates(0.0)[0]
+
+    n_outputs = max(1, round(t_end / output_interval))
+    output_interval = t_end / n_outputs
+    steps_per_output = max(1, math.ceil(output_interval / dt - 1e-9))
+    h = output_interval / steps_per_output
+
+    # Initial state.
+    q0 = steady_spin_coordinates(mesh, spin0) if initial == "steady" else mesh.undeformed()
+    n = model.n_beam
+    free_hub = isinstance(model, _FreeHub)
+    z = q0[model.free].copy()
+    zd = np.zeros(n)
+    if free_hub:
+        z = np.append(z, 0.0)
+        zd = np.append(zd, spin0)
+    residual, _, _, M = model.residual(z, zd, np.zeros_like(z), 0.0)
+    zdd = np.linalg.solve(M, -residual)
+    a = zdd.copy()
+    theta_prescribed = 0.0 if angle_function is None else angle_function(0.0)
+
+    records = {key: np.empty(n_outputs + 1) for key in _RECORDED}
+    scale = _increment_scale(mesh, with_hub=free_hub)
+    beta, gamma = scheme.beta, scheme.gamma
+    alpha_m, alpha_f = scheme.alpha_m, scheme.alpha_f
+    beta_star = beta * (1 - alpha_f) / (1 - alpha_m)
+    c_velocity = gamma / (h * beta)
+    c_acceleration = 1.0 / (h**2 * beta_star)
+    work = 0.0
+    iterations_total = 0
+
+    def hub_torque_and_rate(t: float) -> tuple[float, float]:
+        q, qd, qdd, w, acc = model.state(z, zd, zdd, t)
+        tau = model.applied_torque(t) if free_hub else model.torque(q, qd, qdd, w, acc)
+        return tau, w
+
+    def record(index: int, t: float) -> None:
+        q, qd, qdd, w, acc = model.state(z, zd, zdd, t)
+        records["t"][index] = t
+        records["tip_u"][index] = q[-4] - (mesh.R + beam.L)
+        records["tip_v"][index] = q[-3]
+        records["theta"][index] = z[n] if free_hub else theta_prescribed
+        records["omega"][index] = w
+        records["alpha"][index] = acc
+        records["torque"][index] = hub_torque_and_rate(t)[0]
+        records["H"][index] = model.angular_momentum(q, qd, w)
+        records["kinetic_energy"][index] = model.kinetic_energy(q, qd, w)
+        records["strain_energy"][index] = strain_energy(mesh, q)
+        records["work"][index] = work
+
+    record(0, 0.0)
+    power_previous = math.prod(hub_torque_and_rate(0.0))
+    for output_index in range(1, n_outputs + 1):
+        for sub_step in range(1, steps_per_output + 1):
+            t = (output_index - 1 + (sub_step - 1) / steps_per_output) * output_interval
+            t_next = (output_index - 1 + sub_step / steps_per_output) * output_interval
+            zdd_next = zdd.copy()
+            a_next = (alpha_f * zdd + (1 - alpha_f) * zdd_next - alpha_m * a) / (1 - alpha_m)
+            z_next = z + h * zd + h**2 * ((0.5 - beta) * a + beta * a_next)
+            zd_next = zd + h * ((1 - gamma) * a + gamma * a_next)
+            for iteration in range(1, max_newton_iterations + 1):
+                residual, K, C, M = model.residual(z_next, zd_next, zdd_next, t_next)
+                step = np.linalg.solve(K + c_velocity * C + c_acceleration * M, -residual)
+                z_next += step
+                zd_next += c_velocity * step
+                zdd_next += c_acceleration * step
+                a_next += step / (h**2 * beta)
+                if np.max(np.abs(step) * scale) < newton_tolerance:
+                    break
+            else:
+                raise RuntimeError(
+                    f"Newton iterations did not converge at t = {t_next:.6g} s within "
+                    f"{max_newton_iterations} iterations; try a smaller dt"
+                )
+            iterations_total += iteration
+            if angle_function is not None:
+                theta_prescribed = angle_function(t_next)
+            elif not free_hub:
+                # Hermite-corrected trapezoidal rule, fourth order: θ of an input hub rate.
+                w0, a0 = model.rates(t)
+                w1, a1 = model.rates(t_next)
+                theta_prescribed += 0.5 * h * (w0 + w1) + h**2 / 12 * (a0 - a1)
+            z, zd, zdd, a = z_next, zd_next, zdd_next, a_next
+            power = math.prod(hub_torque_and_rate(t_next))
+            work += 0.5 * h * (power_previous + power)
+            power_previous = power
+        record(output_index, t_next)
+
+    return ReferenceResult(
+        **records,
+        n_elements=mesh.n_elements,
+        dt=h,
+        rho_inf=rho_inf,
+        hub_kind=hub.kind,
+        wall_time=time.perf_counter() - started,
+        newton_iterations=iterations_total,
+    )
+
+
+_RECORDED = (
+    "t",
+    "tip_u",
+    "tip_v",
+    "theta",
+    "omega",
+    "alpha",
+    "torque",
+    "H",
+    "kinetic_energy",
+    "strain_energy",
+    "work",
+)
