@@ -27,6 +27,7 @@ from fmubeam.beam import BeamProperties
 
 COORDINATES_PER_NODE = 4
 ELEMENT_COORDINATES = 8
+CLAMPED_DOFS = (0, 1, 3)  # root x, y and y' (see BeamMesh.free_dofs)
 # Rotation by +90° about z, acting on a 2-vector: J (a, b) = (−b, a).
 ROTATE_90 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -95,6 +96,16 @@ class BeamMesh:
     @property
     def n_dofs(self) -> int:
         return COORDINATES_PER_NODE * self.n_nodes
+
+    @property
+    def free_dofs(self) -> np.ndarray:
+        """Coordinates not fixed by the clamp.
+
+        The clamp fixes the root position (R, 0) and the direction of the root tangent
+        (y' = 0), not its length: x' = 1 + ε at the root stays free, the root axial strain
+        being whatever the axial force there makes it.
+        """
+        return np.setdiff1d(np.arange(self.n_dofs), CLAMPED_DOFS)
 
     def undeformed(self) -> np.ndarray:
         """Coordinates of the straight beam along the hub x-axis, clamped at (R, 0)."""

@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
 from fmubeam.beam import BeamProperties
 from fmubeam.hub import HubMotion, kane_spinup
@@ -79,8 +80,10 @@ class ConvergenceEstimate:
 
     Each level halves the element length and the time step of the previous one. Errors are
     Richardson estimates |f_fine − f_previous| / (2^p − 1) with the order p observed from
-    three levels when that is sensible (0.5 ≤ p ≤ 6), else the nominal order 2 of the time
-    integrator (the element converges faster in space).
+    three levels (clipped to [0.5, 2]), else the nominal order 2 of the time integrator
+    (the elements converge faster in space). ``peak_error`` is the error of the peak tip
+    deflection, ``tip_v_error``, ``tip_u_error`` and ``omega_error`` the largest errors
+    over time.
     """
 
     levels: tuple[tuple[int, float], ...]
@@ -91,6 +94,7 @@ class ConvergenceEstimate:
     peak_error: float
     tip_v_error: float
     tip_u_error: float
+    omega_error: float
     extrapolated_peak_tip_v: float
     wall_time: float
 
@@ -195,7 +199,10 @@ class _BeamOnHub:
         self.J = J
         self.mass = mesh.mass
         self.mass_rotation = mesh.mass @ mesh.rotation  # MĴ (= ĴM)
-        self.free = slice(COORDINATES_PER_NODE, mesh.n_dofs)
+        self.free = mesh.free_dofs
+        self.free_block = np.ix_(self.free, self.free)
+        self.mass_free = self.mass[self.free_block]
+        self.mass_rotation_free = self.mass_rotation[self.free_block]
         self.q_clamped = mesh.undeformed()
 
     def full(self, free_values: np.ndarray, clamp_values: np.ndarray | None = None) -> np.ndarray:
@@ -209,7 +216,7 @@ class _BeamOnHub:
 
     @property
     def n_beam(self) -> int:
-        return self.mesh.n_dofs - COORDINATES_PER_NODE
+        return len(self.free)
 
     def angular_momentum(self, q: np.ndarray, qd: np.ndarray, omega: float) -> float:
         """H = (J + qᵀMq) ω + qᵀĴᵀM q̇."""
@@ -248,10 +255,9 @@ class _PrescribedHub(_BeamOnHub):
     def residual(self, z, zd, zdd, t):
         q, qd, qdd, w, a = self.state(z, zd, zdd, t)
         residual, stiffness, _ = self.beam_terms(q, qd, qdd, w, a)
-        f = self.free
-        M = self.mass[f, f]
-        K = stiffness[f, f] + a * self.mass_rotation[f, f] - w**2 * M
-        C = 2 * w * self.mass_rotation[f, f]
+        M = self.mass_free
+        K = stiffness[self.free_block] + a * self.mass_rotation_free - w**2 * M
+        C = 2 * w * self.mass_rotation_free
         return residual, K, C, M
 
 
@@ -282,19 +288,19 @@ class _FreeHub(_BeamOnHub):
         residual = np.append(beam_residual, hub_residual)
 
         M = np.zeros((n + 1, n + 1))
-        M[:n, :n] = self.mass[f, f]
+        M[:n, :n] = self.mass_free
         M[:n, n] = MJq[f]
         M[n, :n] = MJq[f]
         M[n, n] = self.J + q @ Mq
 
         C = np.zeros((n + 1, n + 1))
-        C[:n, :n] = 2 * w * self.mass_rotation[f, f]
+        C[:n, :n] = 2 * w * self.mass_rotation_free
         C[:n, n] = 2 * MJqd[f] - 2 * w * Mq[f]
         C[n, :n] = 2 * w * Mq[f]
         C[n, n] = 2 * (q @ Mqd)
 
         K = np.zeros((n + 1, n + 1))
-        K[:n, :n] = stiffness[f, f] + a * self.mass_rotation[f, f] - w**2 * self.mass[f, f]
+        K[:n, :n] = stiffness[self.free_block] + a * self.mass_rotation_free - w**2 * self.mass_free
         K[n, :n] = (2 * a * Mq - MJqdd + 2 * w * Mqd)[f]
         return residual, K, C, M
 
@@ -306,14 +312,14 @@ def steady_spin_coordinates(
     mesh: BeamMesh, Omega: float, *, tolerance: float = 1e-12, max_iterations: int = 50
 ) -> np.ndarray:
     """Full coordinates of the relative equilibrium at spin rate Ω: ∂U/∂q = Ω² M q."""
-    model = _BeamOnHub(mesh, 0.0)
-    f = model.free
+    f = mesh.free_dofs
+    block = np.ix_(f, f)
     q = mesh.undeformed()
     scale = _increment_scale(mesh, with_hub=False)
     for _ in range(max_iterations):
         force, stiffness = internal_force_and_tangent(mesh, q)
         residual = (force - Omega**2 * (mesh.mass @ q))[f]
-        tangent = stiffness[f, f] - Omega**2 * mesh.mass[f, f]
+        tangent = stiffness[block] - Omega**2 * mesh.mass[block]
         step = np.linalg.solve(tangent, -residual)
         q[f] += step
         if np.max(np.abs(step) * scale) < tolerance:
@@ -326,9 +332,44 @@ def steady_spin_coordinates(
 
 def _increment_scale(mesh: BeamMesh, *, with_hub: bool) -> np.ndarray:
     """Weights that make Newton increments dimensionless: positions / L, tangents and θ as is."""
-    scale = np.ones(mesh.n_dofs - COORDINATES_PER_NODE)
-    scale[0::4] = scale[1::4] = 1.0 / mesh.beam.L
+    free = mesh.free_dofs
+    scale = np.where(free % COORDINATES_PER_NODE < 2, 1.0 / mesh.beam.L, 1.0)
     return np.append(scale, 1.0) if with_hub else scale
+
+
+class _BandedSolver:
+    """Solves the Newton systems: the beam block is banded (each element couples eight
+    neighbouring coordinates); a free hub borders it with one full row and column."""
+
+    def __init__(self, mesh: BeamMesh, *, bordered: bool) -> None:
+        position = np.full(mesh.n_dofs, -1)
+        position[mesh.free_dofs] = np.arange(len(mesh.free_dofs))
+        element_positions = position[mesh.element_dofs]
+        spans = [row[row >= 0].max() - row[row >= 0].min() for row in element_positions]
+        self.bandwidth = int(max(spans))
+        n = len(mesh.free_dofs)
+        rows, cols = np.nonzero(
+            np.abs(np.subtract.outer(np.arange(n), np.arange(n))) <= self.bandwidth
+        )
+        self.rows, self.cols = rows, cols
+        self.band_rows = self.bandwidth + rows - cols
+        self.n = n
+        self.bordered = bordered
+
+    def _solve_beam(self, A: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        banded = np.zeros((2 * self.bandwidth + 1, self.n))
+        banded[self.band_rows, self.cols] = A[self.rows, self.cols]
+        return scipy.linalg.solve_banded(
+            (self.bandwidth, self.bandwidth), banded, rhs, overwrite_ab=True, check_finite=False
+        )
+
+    def solve(self, A: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        if not self.bordered:
+            return self._solve_beam(A, rhs)
+        n = self.n
+        both = self._solve_beam(A[:n, :n], np.column_stack([rhs[:n], A[:n, n]]))
+        hub = (rhs[n] - A[n, :n] @ both[:, 0]) / (A[n, n] - A[n, :n] @ both[:, 1])
+        return np.append(both[:, 0] - both[:, 1] * hub, hub)
 
 
 # --- the simulation -----------------------------------------------------------------------
@@ -429,6 +470,7 @@ def simulate_reference(
 
     records = {key: np.empty(n_outputs + 1) for key in _RECORDED}
     scale = _increment_scale(mesh, with_hub=free_hub)
+    linear_solver = _BandedSolver(mesh, bordered=free_hub)
     beta, gamma = scheme.beta, scheme.gamma
     alpha_m, alpha_f = scheme.alpha_m, scheme.alpha_f
     beta_star = beta * (1 - alpha_f) / (1 - alpha_m)
@@ -443,7 +485,7 @@ def simulate_reference(
         return tau, w
 
     def record(index: int, t: float) -> None:
-        q, qd, qdd, w, acc = model.state(z, zd, zdd, t)
+        q, qd, _, w, acc = model.state(z, zd, zdd, t)
         records["t"][index] = t
         records["tip_u"][index] = q[-4] - (mesh.R + beam.L)
         records["tip_v"][index] = q[-3]
@@ -466,21 +508,23 @@ def simulate_reference(
             a_next = (alpha_f * zdd + (1 - alpha_f) * zdd_next - alpha_m * a) / (1 - alpha_m)
             z_next = z + h * zd + h**2 * ((0.5 - beta) * a + beta * a_next)
             zd_next = zd + h * ((1 - gamma) * a + gamma * a_next)
-            for iteration in range(1, max_newton_iterations + 1):
+            converged = False
+            for _ in range(max_newton_iterations):
                 residual, K, C, M = model.residual(z_next, zd_next, zdd_next, t_next)
-                step = np.linalg.solve(K + c_velocity * C + c_acceleration * M, -residual)
+                step = linear_solver.solve(K + c_velocity * C + c_acceleration * M, -residual)
                 z_next += step
                 zd_next += c_velocity * step
                 zdd_next += c_acceleration * step
                 a_next += step / (h**2 * beta)
+                iterations_total += 1
                 if np.max(np.abs(step) * scale) < newton_tolerance:
+                    converged = True
                     break
-            else:
+            if not converged:
                 raise RuntimeError(
                     f"Newton iterations did not converge at t = {t_next:.6g} s within "
                     f"{max_newton_iterations} iterations; try a smaller dt"
                 )
-            iterations_total += iteration
             if angle_function is not None:
                 theta_prescribed = angle_function(t_next)
             elif not free_hub:
