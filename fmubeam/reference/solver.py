@@ -463,14 +463,14 @@ def simulate_reference(
     if free_hub:
         z = np.append(z, 0.0)
         zd = np.append(zd, spin0)
+    linear_solver = _BandedSolver(mesh, bordered=free_hub)
     residual, _, _, M = model.residual(z, zd, np.zeros_like(z), 0.0)
-    zdd = np.linalg.solve(M, -residual)
+    zdd = linear_solver.solve(M, -residual)
     a = zdd.copy()
     theta_prescribed = 0.0 if angle_function is None else angle_function(0.0)
 
     records = {key: np.empty(n_outputs + 1) for key in _RECORDED}
     scale = _increment_scale(mesh, with_hub=free_hub)
-    linear_solver = _BandedSolver(mesh, bordered=free_hub)
     beta, gamma = scheme.beta, scheme.gamma
     alpha_m, alpha_f = scheme.alpha_m, scheme.alpha_f
     beta_star = beta * (1 - alpha_f) / (1 - alpha_m)
