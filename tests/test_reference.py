@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 
 from fmubeam.beam import BeamProperties, preset
@@ -86,6 +87,33 @@ def test_rigid_rotation_of_the_straight_beam_is_strain_free():
     rotated = (q.reshape(-1, 2) @ rotation.T).ravel()
     assert strain_energy(mesh, rotated) < 1e-20
     assert np.max(np.abs(internal_force_and_tangent(mesh, rotated)[0])) < 1e-6
+
+
+def test_tapered_beam_mass_and_small_spin_stretch():
+    """Variable ρA and EA: qᵀMq of a rigid unit translation is the mass, and the stretch at a
+    small spin is ∫₀ᴸ N/EA dx with N(x) = Ω²∫ₓᴸ ρA (R + s) ds (centrifugal load of the
+    undeformed beam; the stretch itself changes the load by a relative k²L² ≈ 1e-5)."""
+    beam = KANE.with_values(rhoA_shape=(1.0, -0.5), EA_shape=(1.0, -0.6, 0.2))
+    mesh = build_mesh(beam, R=1.0, n_elements=8)
+    translation = np.zeros(mesh.n_dofs)
+    translation[0::4] = 1.0
+    assert translation @ mesh.mass @ translation == pytest.approx(beam.mass, rel=1e-12)
+    assert beam.mass == pytest.approx(0.75 * KANE.rhoA * KANE.L)
+
+    Omega, R, L = 4.0, 1.0, beam.L
+
+    def rho_a(x):
+        return beam.rhoA * (1 - 0.5 * x / L)
+
+    def ea(x):
+        return beam.EA * (1 - 0.6 * x / L + 0.2 * (x / L) ** 2)
+
+    def axial_force(x):
+        return Omega**2 * scipy.integrate.quad(lambda s: rho_a(s) * (R + s), x, L)[0]
+
+    expected = scipy.integrate.quad(lambda x: axial_force(x) / ea(x), 0.0, L)[0]
+    state = steady_spin_state(beam, Omega=Omega, R=R, n_elements=8)
+    assert state.tip_u == pytest.approx(expected, rel=1e-3)
 
 
 # --- analytic limits --------------------------------------------------------------------------
@@ -194,6 +222,8 @@ def test_kane_spinup_lags_and_stays_bounded():
     assert np.min(result.tip_u) < 0.0
     # Energy balance: the work of the driving torque is the beam's energy.
     assert np.max(np.abs(result.total_energy - result.work)) < 1e-5 * np.max(result.total_energy)
+    np.testing.assert_array_equal(result.node_v[:, -1], result.tip_v)
+    np.testing.assert_allclose(result.node_u[:, 0], 0.0, atol=1e-15)
     theta, omega, _ = kane_spinup(result.t, 4.0, 15.0)
     np.testing.assert_allclose(result.theta, theta, atol=1e-12)
     np.testing.assert_allclose(result.omega, omega, atol=1e-12)

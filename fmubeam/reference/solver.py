@@ -110,7 +110,9 @@ class ReferenceResult:
     ``tip_u`` is the axial and ``tip_v`` the in-plane tip displacement relative to the
     straight beam along the hub x-axis; ``torque`` is the torque on the hub (needed for a
     prescribed motion, the input for a free hub); ``H`` the angular momentum about the spin
-    axis; ``work`` the work done by the hub torque since the start.
+    axis; ``work`` the work done by the hub torque since the start. ``node_u`` and
+    ``node_v`` (output time × node) are the displacement fields at the nodes ``node_X``
+    (arc length along the undeformed beam).
     """
 
     t: np.ndarray
@@ -124,6 +126,9 @@ class ReferenceResult:
     kinetic_energy: np.ndarray
     strain_energy: np.ndarray
     work: np.ndarray
+    node_X: np.ndarray
+    node_u: np.ndarray
+    node_v: np.ndarray
     n_elements: int
     dt: float
     rho_inf: float
@@ -326,7 +331,7 @@ def steady_spin_coordinates(
             return q
     raise RuntimeError(
         f"steady-spin equilibrium at Omega = {Omega} did not converge in {max_iterations} "
-        "Newton iterations (is the spin above the beam's centrifugal buckling limit?)"
+        "Newton iterations (the stretch grows without bound as Ω·L·√(ρA/EA) nears π/2)"
     )
 
 
@@ -470,6 +475,8 @@ def simulate_reference(
     theta_prescribed = 0.0 if angle_function is None else angle_function(0.0)
 
     records = {key: np.empty(n_outputs + 1) for key in _RECORDED}
+    node_u = np.empty((n_outputs + 1, mesh.n_nodes))
+    node_v = np.empty((n_outputs + 1, mesh.n_nodes))
     scale = _increment_scale(mesh, with_hub=free_hub)
     beta, gamma = scheme.beta, scheme.gamma
     alpha_m, alpha_f = scheme.alpha_m, scheme.alpha_f
@@ -497,6 +504,8 @@ def simulate_reference(
         records["kinetic_energy"][index] = model.kinetic_energy(q, qd, w)
         records["strain_energy"][index] = strain_energy(mesh, q)
         records["work"][index] = work
+        node_u[index] = q[0::4] - mesh.R - mesh.nodes_X
+        node_v[index] = q[1::4]
 
     record(0, 0.0)
     power_previous = math.prod(hub_torque_and_rate(0.0))
@@ -540,6 +549,9 @@ def simulate_reference(
 
     return ReferenceResult(
         **records,
+        node_X=mesh.nodes_X.copy(),
+        node_u=node_u,
+        node_v=node_v,
         n_elements=mesh.n_elements,
         dt=h,
         rho_inf=rho_inf,
