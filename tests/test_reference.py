@@ -113,7 +113,7 @@ def test_tapered_beam_mass_and_small_spin_stretch():
 
     expected = scipy.integrate.quad(lambda x: axial_force(x) / ea(x), 0.0, L)[0]
     state = steady_spin_state(beam, Omega=Omega, R=R, n_elements=8)
-    assert state.tip_u == pytest.approx(expected, rel=1e-3)
+    assert state.tip_u == pytest.approx(expected, rel=1e-4)
 
 
 # --- analytic limits --------------------------------------------------------------------------
@@ -280,6 +280,42 @@ def test_free_hub_conserves_angular_momentum_and_energy():
         assert drift[dt][1] < 1e-5
     assert drift[0.01][0] < drift[0.02][0] / 2.5
     assert drift[0.01][1] < drift[0.02][1] / 2.5
+
+
+def test_prescribed_hub_needs_the_torque_that_drove_the_free_hub():
+    """Driving the hub with the rate history of a free-hub run must reproduce the beam
+    motion and need exactly the torque applied to the free hub."""
+    free = free_hub_run(0.02)
+
+    def omega(t: float) -> float:
+        return float(np.interp(t, free.t, free.omega))
+
+    def alpha(t: float) -> float:
+        return float(np.interp(t, free.t, free.alpha))
+
+    driven = simulate_reference(
+        KANE,
+        HubMotion("input", J=40.0),
+        t_end=10.0,
+        n_elements=8,
+        dt=0.02,
+        omega=omega,
+        alpha=alpha,
+    )
+    np.testing.assert_allclose(driven.tip_v, free.tip_v, atol=1e-9)
+    # θ of the driven hub is a quadrature of the rate samples, the free hub's comes from
+    # the Newmark update: both second-order accurate, they differ by O(h²).
+    np.testing.assert_allclose(driven.theta, free.theta, atol=1e-4)
+    np.testing.assert_allclose(driven.torque, free.torque, atol=1e-6 * np.max(free.torque))
+
+
+def test_stiff_beam_needs_the_rigid_body_torque():
+    stiff = KANE.with_values(EI=1e9, EA=1e12)
+    hub = HubMotion("spinup", Omega_s=2.0, T_s=15.0, R=0.5, J=3.0)
+    result = simulate_reference(stiff, hub, t_end=15.0, n_elements=4, dt=0.05)
+    inertia = hub.J + stiff.rhoA * ((hub.R + stiff.L) ** 3 - hub.R**3) / 3
+    np.testing.assert_allclose(result.torque, inertia * result.alpha, atol=1e-4 * inertia)
+    np.testing.assert_allclose(result.H, inertia * result.omega, atol=1e-4 * inertia)
 
 
 def test_converged_reference_meets_its_tolerance():

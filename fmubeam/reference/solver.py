@@ -100,6 +100,9 @@ class ConvergenceEstimate:
 
     @property
     def peak_relative_error(self) -> float:
+        """Estimated error of the peak over |peak| (0 when both vanish)."""
+        if self.peak_error == 0.0:
+            return 0.0
         return self.peak_error / abs(self.peak_tip_v[-1]) if self.peak_tip_v[-1] else math.inf
 
 
