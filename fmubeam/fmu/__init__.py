@@ -1,0 +1,37 @@
+"""FMI 2.0 units (Co-Simulation and Model Exchange in one binary) from a :class:`Model`.
+
+from fmubeam.fmu import build_fmu
+path = build_fmu(model)                 # cached by content hash
+path = build_fmu(model, "beam.fmu", solver={"solver.method": 2})
+"""
+
+from fmubeam.fmu.build import (
+    CompilerNotFoundError,
+    FmuBuildError,
+    UnitSources,
+    build_fmu,
+    cache_key,
+    compile_binary,
+    default_cache_dir,
+    find_c_compiler,
+    fmi_headers_dir,
+    generate_unit_sources,
+    write_fmu,
+)
+from fmubeam.fmu.variables import SOLVER_PARAMETER_NAMES, SOLVER_PARAMETERS
+
+__all__ = [
+    "SOLVER_PARAMETERS",
+    "SOLVER_PARAMETER_NAMES",
+    "CompilerNotFoundError",
+    "FmuBuildError",
+    "UnitSources",
+    "build_fmu",
+    "cache_key",
+    "compile_binary",
+    "default_cache_dir",
+    "find_c_compiler",
+    "fmi_headers_dir",
+    "generate_unit_sources",
+    "write_fmu",
+]

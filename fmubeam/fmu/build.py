@@ -1,0 +1,358 @@
+"""Turn a Model into an FMI 2.0 unit (.fmu): sources, compilation, packaging, cache.
+
+``build_fmu(model)`` generates the C code of the equations, adds the generic wrapper from
+``fmubeam/fmu/c``, compiles one shared library serving Co-Simulation and Model Exchange,
+and zips it with modelDescription.xml and the sources. Units are cached by a hash of
+everything that goes into them, so an unchanged model is never rebuilt.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import hashlib
+import logging
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import tempfile
+import time
+import uuid
+import zipfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import fmpy
+
+from fmubeam.fmu.codegen import EQUATIONS_NAME, generate_equations, model_dependencies
+from fmubeam.fmu.config import CONFIG_HEADER, config_header
+from fmubeam.fmu.description import model_description_xml
+from fmubeam.fmu.variables import unit_variables
+from fmubeam.model import Model
+
+log = logging.getLogger(__name__)
+
+WRAPPER_FILES = ("fmi2_unit.c", "ode_solvers.c", "ode_solvers.h")
+COMPILE_FLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99")
+CACHE_ENV = "FMUBEAM_CACHE"
+GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+DATE_PLACEHOLDER = "1970-01-01T00:00:00Z"
+BUILD_NOTE = "BUILD.txt"
+
+
+class CompilerNotFoundError(RuntimeError):
+    """No C compiler could be found to build a unit."""
+
+
+class FmuBuildError(RuntimeError):
+    """The C compiler rejected a unit's sources."""
+
+
+@dataclass(frozen=True)
+class UnitSources:
+    """Everything a unit is made of, before compilation."""
+
+    model_identifier: str
+    guid: str
+    files: dict[str, str]  # file name in sources/ -> text
+    model_description: str  # with DATE_PLACEHOLDER as generationDateAndTime
+
+    @property
+    def source_files(self) -> list[str]:
+        return sorted(name for name in self.files if name.endswith(".c"))
+
+
+def fmi_headers_dir() -> Path:
+    """The FMI 2.0 headers shipped with the installed FMPy."""
+    return Path(os.path.dirname(fmpy.__file__), "c-code")
+
+
+def default_cache_dir() -> Path:
+    """``$FMUBEAM_CACHE`` or ``~/.cache/fmubeam/fmus``."""
+    configured = os.environ.get(CACHE_ENV)
+    if configured:
+        return Path(configured).expanduser()
+    return Path.home() / ".cache" / "fmubeam" / "fmus"
+
+
+def model_identifier_for(name: str) -> str:
+    """A C identifier (and file name) derived from a model name."""
+    identifier = re.sub(r"\W", "_", name)
+    if not identifier or identifier[0].isdigit():
+        identifier = "_" + identifier
+    return identifier
+
+
+def wrapper_sources() -> dict[str, str]:
+    """The generic wrapper files, package data of ``fmubeam.fmu``."""
+    folder = resources.files("fmubeam.fmu").joinpath("c")
+    return {name: folder.joinpath(name).read_text() for name in WRAPPER_FILES}
+
+
+def _package_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("fmubeam")
+    except Exception:
+        return "0"
+
+
+def _build_note(model_identifier: str, source_files: list[str]) -> str:
+    flags = " ".join(COMPILE_FLAGS)
+    return (
+        f"Unit {model_identifier}: all C sources needed to rebuild the shared library.\n"
+        "The FMI 2.0 headers (fmi2Functions.h, fmi2FunctionTypes.h, fmi2TypesPlatform.h)\n"
+        "come with every FMI tool, e.g. FMPy's fmpy/c-code folder.\n\n"
+        f"  cc {flags} -I<fmi2 headers> -I. \\\n"
+        f"     {' '.join(source_files)} -o {model_identifier}.so -lm\n"
+    )
+
+
+def generate_unit_sources(
+    model: Model,
+    *,
+    model_identifier: str | None = None,
+    solver: dict[str, float] | None = None,
+) -> UnitSources:
+    """Generate a unit's C sources and modelDescription.xml (nothing is compiled)."""
+    identifier = model_identifier or model_identifier_for(model.name)
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", identifier):
+        raise ValueError(f"model identifier {identifier!r} is not a C identifier")
+    variables = unit_variables(model, solver)
+    equations = generate_equations(model, identifier)
+    dependencies = model_dependencies(model)
+    files = dict(wrapper_sources())
+    files[f"{EQUATIONS_NAME}.c"] = equations.source
+    files[f"{EQUATIONS_NAME}.h"] = equations.header
+    source_files = sorted(name for name in [*files, CONFIG_HEADER] if name.endswith(".c"))
+    files[BUILD_NOTE] = _build_note(identifier, source_files)
+    default_tolerance = next(v.start for v in variables if v.name == "solver.rtol")
+
+    def describe(guid: str) -> str:
+        return model_description_xml(
+            model,
+            variables,
+            dependencies,
+            model_identifier=identifier,
+            guid=guid,
+            generation_date_and_time=DATE_PLACEHOLDER,
+            source_files=source_files,
+            version=_package_version(),
+            default_tolerance=default_tolerance,
+        )
+
+    def configure(guid: str) -> str:
+        return config_header(variables, equations, model_identifier=identifier, guid=guid)
+
+    # The GUID is a hash of everything else, so identical inputs give identical units.
+    digest = hashlib.sha256()
+    for name in sorted(files):
+        digest.update(name.encode() + b"\0" + files[name].encode() + b"\0")
+    digest.update(configure(GUID_PLACEHOLDER).encode() + b"\0")
+    digest.update(describe(GUID_PLACEHOLDER).encode())
+    guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
+    files[CONFIG_HEADER] = configure(guid)
+    return UnitSources(
+        model_identifier=identifier, guid=guid, files=files, model_description=describe(guid)
+    )
+
+
+def find_c_compiler(cc: str | None = None) -> list[str]:
+    """The compiler command: ``cc`` argument, else ``$CC``, else the first of cc, gcc, clang."""
+    requested = cc or os.environ.get("CC")
+    if requested:
+        command = shlex.split(requested)
+        if not command or shutil.which(command[0]) is None:
+            source = "the cc argument" if cc else "the CC environment variable"
+            raise CompilerNotFoundError(
+                f"C compiler {requested!r} (from {source}) was not found on PATH; "
+                "install it or point CC at a working C compiler"
+            )
+        return command
+    for candidate in ("cc", "gcc", "clang"):
+        if shutil.which(candidate):
+            return [candidate]
+    raise CompilerNotFoundError(
+        "no C compiler found (tried cc, gcc, clang on PATH): building an FMU needs one; "
+        "install gcc or set the CC environment variable"
+    )
+
+
+def compile_binary(sources_dir: Path, output: Path, *, cc: str | None = None) -> float:
+    """Compile the sources in ``sources_dir`` into the shared library ``output``.
+
+    Returns the compile time in seconds.
+    """
+    compiler = find_c_compiler(cc)
+    c_files = sorted(str(p) for p in Path(sources_dir).glob("*.c"))
+    command = [
+        *compiler,
+        *COMPILE_FLAGS,
+        f"-I{fmi_headers_dir()}",
+        f"-I{sources_dir}",
+        *c_files,
+        "-o",
+        str(output),
+        "-lm",
+    ]
+    output.parent.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    completed = subprocess.run(command, capture_output=True, text=True, check=False)
+    elapsed = time.perf_counter() - started
+    if completed.returncode != 0:
+        raise FmuBuildError(
+            f"compiling {output.name} failed (exit code {completed.returncode}):\n"
+            f"{shlex.join(command)}\n{completed.stderr.strip()}"
+        )
+    return elapsed
+
+
+def _generation_time() -> str:
+    """Now as xs:dateTime (UTC), or ``$SOURCE_DATE_EPOCH`` for reproducible archives."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    moment = dt.datetime.fromtimestamp(int(epoch), tz=dt.UTC) if epoch else dt.datetime.now(dt.UTC)
+    return moment.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _platform_folder() -> tuple[str, str]:
+    return fmpy.platform, fmpy.sharedLibraryExtension
+
+
+def cache_key(sources: UnitSources, cc: str | None = None) -> str:
+    """Hash of the generated and wrapper sources, the description and the build command."""
+    digest = hashlib.sha256()
+    for name in sorted(sources.files):
+        digest.update(name.encode() + b"\0" + sources.files[name].encode() + b"\0")
+    digest.update(sources.model_description.encode() + b"\0")
+    digest.update(" ".join(COMPILE_FLAGS).encode() + b"\0")
+    digest.update((cc or os.environ.get("CC") or "default").encode() + b"\0")
+    digest.update("/".join(_platform_folder()).encode())
+    return digest.hexdigest()
+
+
+def write_fmu(sources: UnitSources, output: Path, *, cc: str | None = None) -> float:
+    """Compile and package ``sources`` into the .fmu file ``output`` (written atomically).
+
+    Returns the compile time in seconds.
+    """
+    platform, extension = _platform_folder()
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=output.parent) as work:
+        root = Path(work, "unit")
+        sources_dir = root / "sources"
+        sources_dir.mkdir(parents=True)
+        for name, text in sources.files.items():
+            (sources_dir / name).write_text(text)
+        binary = root / "binaries" / platform / (sources.model_identifier + extension)
+        compile_time = compile_binary(sources_dir, binary, cc=cc)
+        description = sources.model_description.replace(DATE_PLACEHOLDER, _generation_time())
+        (root / "modelDescription.xml").write_text(description)
+        archive = Path(work, "unit.fmu")
+        with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    zf.write(path, path.relative_to(root).as_posix())
+        os.replace(archive, output)
+    return compile_time
+
+
+def _file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@contextlib.contextmanager
+def _exclusive_lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive advisory lock on ``path`` (no-op where fcntl is missing)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _valid_cache_entry(entry: Path, checksum: Path) -> bool:
+    if not (entry.is_file() and checksum.is_file()):
+        return False
+    if checksum.read_text().strip() == _file_sha256(entry):
+        return True
+    log.warning("cached unit %s does not match its checksum: rebuilding", entry)
+    return False
+
+
+def _copy_atomically(source: Path, destination: Path) -> None:
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=".copy-", dir=destination.parent)
+    os.close(handle)
+    try:
+        shutil.copyfile(source, temporary)
+        os.replace(temporary, destination)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(temporary)
+        raise
+
+
+def build_fmu(
+    model: Model,
+    path: str | os.PathLike | None = None,
+    cache_dir: str | os.PathLike | None = None,
+    *,
+    model_identifier: str | None = None,
+    solver: dict[str, float] | None = None,
+    cc: str | None = None,
+    use_cache: bool = True,
+) -> Path:
+    """Build the FMI 2.0 unit (Co-Simulation + Model Exchange) of ``model``.
+
+    Parameters:
+        model             the model to export
+        path              where to put the .fmu; None returns the cached file itself
+        cache_dir         unit cache (default ``$FMUBEAM_CACHE`` or ``~/.cache/fmubeam/fmus``)
+        model_identifier  C name of the unit (default: derived from ``model.name``)
+        solver            start values of solver.* parameters, e.g. ``{"solver.method": 2}``
+        cc                C compiler command (default ``$CC``, then cc, gcc, clang)
+        use_cache         False always compiles (still writes atomically)
+
+    Returns:
+        the path of the .fmu
+    """
+    sources = generate_unit_sources(model, model_identifier=model_identifier, solver=solver)
+    if not use_cache:
+        if path is None:
+            raise ValueError("use_cache=False needs an output path")
+        seconds = write_fmu(sources, Path(path), cc=cc)
+        log.info("built %s in %.2f s (compile)", path, seconds)
+        return Path(path)
+
+    cache = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+    cache.mkdir(parents=True, exist_ok=True)
+    key = cache_key(sources, cc)
+    entry = cache / f"{sources.model_identifier}-{key[:24]}.fmu"
+    checksum = entry.with_suffix(".sha256")
+    with _exclusive_lock(entry.with_suffix(".lock")):
+        if _valid_cache_entry(entry, checksum):
+            log.debug("unit %s found in the cache", entry.name)
+        else:
+            seconds = write_fmu(sources, entry, cc=cc)
+            handle, temporary = tempfile.mkstemp(prefix=".sha-", dir=cache)
+            with os.fdopen(handle, "w") as stream:
+                stream.write(_file_sha256(entry) + "\n")
+            os.replace(temporary, checksum)
+            log.info("built %s in %.2f s (compile)", entry.name, seconds)
+    if path is None:
+        return entry
+    destination = Path(path)
+    _copy_atomically(entry, destination)
+    return destination

@@ -1,0 +1,213 @@
+"""modelDescription.xml of a unit (FMI 2.0, Co-Simulation and Model Exchange)."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+from fmubeam.fmu.codegen import Dependencies, ModelDependencies
+from fmubeam.fmu.units import BASE_UNIT_ATTRIBUTES, DISPLAY_UNITS, base_unit_exponents
+from fmubeam.fmu.variables import UnitVariable
+from fmubeam.model import Model
+
+GENERATION_TOOL = "fmubeam"
+
+# The same list, in the same order, is in c/fmi2_unit.c.
+LOG_CATEGORIES: tuple[tuple[str, str], ...] = (
+    ("logStatusWarning", "warnings (always reported)"),
+    ("logStatusDiscard", "failed solver steps and evaluations (always reported)"),
+    ("logStatusError", "errors, e.g. illegal calls or values (always reported)"),
+    ("logStatusFatal", "fatal errors (always reported)"),
+    ("logCalls", "every FMI function call (debug logging)"),
+    ("logSolver", "solver statistics of each communication step (debug logging)"),
+)
+
+
+def _number(value: float | int) -> str:
+    if isinstance(value, int):
+        return str(value)
+    return repr(float(value))
+
+
+def _dependency_list(
+    dependencies: Dependencies, by_kind: dict[str, list[UnitVariable]], initial: bool
+) -> str:
+    indices = [by_kind["state"][i].model_variables_index for i in dependencies.states]
+    indices += [by_kind["input"][i].model_variables_index for i in dependencies.inputs]
+    if initial:
+        indices += [by_kind["parameter"][i].model_variables_index for i in dependencies.parameters]
+    if dependencies.time:
+        indices.append(by_kind["time"][0].model_variables_index)
+    return " ".join(str(i) for i in sorted(indices))
+
+
+def _unit_definitions(variables: list[UnitVariable]) -> ET.Element | None:
+    units = sorted({v.unit for v in variables if v.unit})
+    if not units:
+        return None
+    element = ET.Element("UnitDefinitions")
+    for unit in units:
+        unit_element = ET.SubElement(element, "Unit", name=unit)
+        exponents = base_unit_exponents(unit)
+        if exponents is not None:
+            ET.SubElement(
+                unit_element,
+                "BaseUnit",
+                {k: str(exponents[k]) for k in BASE_UNIT_ATTRIBUTES if k in exponents},
+            )
+        for name, factor in DISPLAY_UNITS.get(unit, ()):
+            ET.SubElement(unit_element, "DisplayUnit", name=name, factor=repr(factor))
+    return element
+
+
+def _scalar_variable(variable: UnitVariable) -> ET.Element:
+    attributes = {
+        "name": variable.name,
+        "valueReference": str(variable.value_reference),
+        "description": variable.description,
+        "causality": variable.causality,
+        "variability": variable.variability,
+    }
+    if not variable.description:
+        del attributes["description"]
+    if variable.initial:
+        attributes["initial"] = variable.initial
+    element = ET.Element("ScalarVariable", attributes)
+    type_attributes: dict[str, str] = {}
+    if variable.unit and variable.type == "Real":
+        type_attributes["unit"] = variable.unit
+    if variable.min is not None:
+        type_attributes["min"] = _number(variable.min)
+    if variable.max is not None:
+        type_attributes["max"] = _number(variable.max)
+    if variable.nominal is not None and variable.type == "Real":
+        type_attributes["nominal"] = _number(variable.nominal)
+    if variable.start is not None:
+        type_attributes["start"] = _number(variable.start)
+    if variable.derivative is not None:
+        type_attributes["derivative"] = str(variable.derivative)
+    ET.SubElement(element, variable.type, type_attributes)
+    return element
+
+
+def _model_structure(variables: list[UnitVariable], dependencies: ModelDependencies) -> ET.Element:
+    by_kind: dict[str, list[UnitVariable]] = {}
+    for variable in variables:
+        by_kind.setdefault(variable.kind, []).append(variable)
+    for kind in ("state", "derivative", "input", "parameter", "output"):
+        by_kind.setdefault(kind, [])
+    structure = ET.Element("ModelStructure")
+
+    outputs = ET.SubElement(structure, "Outputs")
+    for state in by_kind["state"]:
+        index = str(state.model_variables_index)
+        ET.SubElement(outputs, "Unknown", index=index, dependencies=index)
+    for output in by_kind["output"]:
+        ET.SubElement(
+            outputs,
+            "Unknown",
+            index=str(output.model_variables_index),
+            dependencies=_dependency_list(dependencies.outputs[output.index], by_kind, False),
+        )
+
+    derivatives = ET.SubElement(structure, "Derivatives")
+    for derivative in by_kind["derivative"]:
+        ET.SubElement(
+            derivatives,
+            "Unknown",
+            index=str(derivative.model_variables_index),
+            dependencies=_dependency_list(
+                dependencies.derivatives[derivative.index], by_kind, False
+            ),
+        )
+
+    initial = ET.SubElement(structure, "InitialUnknowns")
+    for derivative in by_kind["derivative"]:
+        ET.SubElement(
+            initial,
+            "Unknown",
+            index=str(derivative.model_variables_index),
+            dependencies=_dependency_list(
+                dependencies.derivatives[derivative.index], by_kind, True
+            ),
+        )
+    for output in by_kind["output"]:
+        ET.SubElement(
+            initial,
+            "Unknown",
+            index=str(output.model_variables_index),
+            dependencies=_dependency_list(dependencies.outputs[output.index], by_kind, True),
+        )
+    return structure
+
+
+def model_description_xml(
+    model: Model,
+    variables: list[UnitVariable],
+    dependencies: ModelDependencies,
+    *,
+    model_identifier: str,
+    guid: str,
+    generation_date_and_time: str,
+    source_files: list[str],
+    version: str,
+    default_tolerance: float,
+) -> str:
+    """The modelDescription.xml text."""
+    root = ET.Element(
+        "fmiModelDescription",
+        {
+            "fmiVersion": "2.0",
+            "modelName": model.name,
+            "guid": guid,
+            "description": model.description,
+            "generationTool": f"{GENERATION_TOOL} {version}",
+            "generationDateAndTime": generation_date_and_time,
+            "variableNamingConvention": "structured",
+            "numberOfEventIndicators": "0",
+        },
+    )
+    capabilities = {
+        "modelIdentifier": model_identifier,
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "true",
+    }
+    model_exchange = ET.SubElement(
+        root, "ModelExchange", {**capabilities, "completedIntegratorStepNotNeeded": "true"}
+    )
+    co_simulation = ET.SubElement(
+        root,
+        "CoSimulation",
+        {
+            **capabilities,
+            "canHandleVariableCommunicationStepSize": "true",
+            "canInterpolateInputs": "false",
+            "maxOutputDerivativeOrder": "0",
+            "canRunAsynchronuously": "false",
+        },
+    )
+    for interface in (model_exchange, co_simulation):
+        files = ET.SubElement(interface, "SourceFiles")
+        for name in source_files:
+            ET.SubElement(files, "File", name=name)
+
+    unit_definitions = _unit_definitions(variables)
+    if unit_definitions is not None:
+        root.append(unit_definitions)
+    categories = ET.SubElement(root, "LogCategories")
+    for name, description in LOG_CATEGORIES:
+        ET.SubElement(categories, "Category", name=name, description=description)
+    ET.SubElement(
+        root,
+        "DefaultExperiment",
+        startTime="0.0",
+        stopTime=_number(float(model.stop_time)),
+        tolerance=_number(float(default_tolerance)),
+        stepSize=_number(float(model.output_interval)),
+    )
+    model_variables = ET.SubElement(root, "ModelVariables")
+    for variable in variables:
+        model_variables.append(_scalar_variable(variable))
+    root.append(_model_structure(variables, dependencies))
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
