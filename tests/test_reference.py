@@ -229,6 +229,18 @@ def test_kane_spinup_lags_and_stays_bounded():
     np.testing.assert_allclose(result.omega, omega, atol=1e-12)
 
 
+def test_root_load_balances_the_hub_torque():
+    """The torque needed is the moment of the beam's root load about the spin axis; after
+    the spin-up the beam pulls the hub outwards with its centrifugal force."""
+    hub = HubMotion("spinup", Omega_s=4.0, T_s=15.0, R=0.5)
+    result = simulate_reference(KANE, hub, t_end=20.0, n_elements=8, dt=0.02)
+    moment_about_axis = hub.R * result.root_force[:, 1] + result.root_moment
+    np.testing.assert_allclose(result.torque, -moment_about_axis, atol=1e-8)
+    centrifugal = KANE.rhoA * 4.0**2 * (hub.R * KANE.L + KANE.L**2 / 2)
+    assert result.root_force[-1, 0] == pytest.approx(centrifugal, rel=2e-3)
+    assert np.all(result.root_moment[(result.t > 0) & (result.t < 14.0)] < 0.0)
+
+
 def test_input_hub_matches_the_built_in_profile():
     def omega(t):
         return float(kane_spinup(t, 4.0, 15.0)[1])

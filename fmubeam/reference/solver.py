@@ -36,6 +36,7 @@ import scipy.linalg
 from fmubeam.beam import BeamProperties
 from fmubeam.hub import HubMotion, kane_spinup
 from fmubeam.reference.element import (
+    CLAMPED_DOFS,
     COORDINATES_PER_NODE,
     BeamMesh,
     build_mesh,
@@ -115,7 +116,8 @@ class ReferenceResult:
     prescribed motion, the input for a free hub); ``H`` the angular momentum about the spin
     axis; ``work`` the work done by the hub torque since the start. ``node_u`` and
     ``node_v`` (output time × node) are the displacement fields at the nodes ``node_X``
-    (arc length along the undeformed beam).
+    (arc length along the undeformed beam). ``root_force`` (output time × (x, y)) and
+    ``root_moment`` (about z) are the load the beam puts on the hub at the clamp.
     """
 
     t: np.ndarray
@@ -132,6 +134,8 @@ class ReferenceResult:
     node_X: np.ndarray
     node_u: np.ndarray
     node_v: np.ndarray
+    root_force: np.ndarray
+    root_moment: np.ndarray
     n_elements: int
     dt: float
     rho_inf: float
@@ -241,11 +245,25 @@ class _BeamOnHub:
 
     def beam_terms(
         self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, w: float, a: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Residual of the beam equations (free rows) and the elastic tangent (full)."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Inertia plus elastic forces of every coordinate, and the elastic tangent."""
         force, stiffness = internal_force_and_tangent(self.mesh, q)
         inertia = self.mass @ (qdd - w**2 * q) + self.mass_rotation @ (2 * w * qd + a * q)
-        return (inertia + force)[self.free], stiffness, force
+        return inertia + force, stiffness
+
+    def root_load(
+        self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, w: float, a: float
+    ) -> tuple[float, float, float]:
+        """Force (x, y) and moment (z) the beam puts on the hub at the clamp, hub frame.
+
+        The clamp rows of the equations carry the constraint forces λ the clamp applies to
+        the beam: λ_x, λ_y on the root position and λ_y' on the root tangent, whose
+        conjugate moment is x'(0) λ_y'. By the rotation invariance of U the torque needed
+        by the hub is exactly R λ_y + x'(0) λ_y' (+ J ω̇).
+        """
+        generalized, _ = self.beam_terms(q, qd, qdd, w, a)
+        force_x, force_y, moment_row = generalized[list(CLAMPED_DOFS)]
+        return -float(force_x), -float(force_y), -float(q[2] * moment_row)
 
 
 class _PrescribedHub(_BeamOnHub):
@@ -262,7 +280,8 @@ class _PrescribedHub(_BeamOnHub):
 
     def residual(self, z, zd, zdd, t):
         q, qd, qdd, w, a = self.state(z, zd, zdd, t)
-        residual, stiffness, _ = self.beam_terms(q, qd, qdd, w, a)
+        generalized, stiffness = self.beam_terms(q, qd, qdd, w, a)
+        residual = generalized[self.free]
         M = self.mass_free
         K = stiffness[self.free_block] + a * self.mass_rotation_free - w**2 * M
         C = 2 * w * self.mass_rotation_free
@@ -284,7 +303,8 @@ class _FreeHub(_BeamOnHub):
         n = self.n_beam
         f = self.free
         q, qd, qdd, w, a = self.state(z, zd, zdd, t)
-        beam_residual, stiffness, _ = self.beam_terms(q, qd, qdd, w, a)
+        generalized, stiffness = self.beam_terms(q, qd, qdd, w, a)
+        beam_residual = generalized[f]
         Mq = self.mass @ q
         Mqd = self.mass @ qd
         MJq = self.mass_rotation @ q
@@ -480,6 +500,8 @@ def simulate_reference(
     records = {key: np.empty(n_outputs + 1) for key in _RECORDED}
     node_u = np.empty((n_outputs + 1, mesh.n_nodes))
     node_v = np.empty((n_outputs + 1, mesh.n_nodes))
+    root_force = np.empty((n_outputs + 1, 2))
+    root_moment = np.empty(n_outputs + 1)
     scale = _increment_scale(mesh, with_hub=free_hub)
     beta, gamma = scheme.beta, scheme.gamma
     alpha_m, alpha_f = scheme.alpha_m, scheme.alpha_f
@@ -495,7 +517,7 @@ def simulate_reference(
         return tau, w
 
     def record(index: int, t: float) -> None:
-        q, qd, _, w, acc = model.state(z, zd, zdd, t)
+        q, qd, qdd, w, acc = model.state(z, zd, zdd, t)
         records["t"][index] = t
         records["tip_u"][index] = q[-4] - (mesh.R + beam.L)
         records["tip_v"][index] = q[-3]
@@ -507,6 +529,7 @@ def simulate_reference(
         records["kinetic_energy"][index] = model.kinetic_energy(q, qd, w)
         records["strain_energy"][index] = strain_energy(mesh, q)
         records["work"][index] = work
+        *root_force[index], root_moment[index] = model.root_load(q, qd, qdd, w, acc)
         node_u[index] = q[0::4] - mesh.R - mesh.nodes_X
         node_v[index] = q[1::4]
 
@@ -555,6 +578,8 @@ def simulate_reference(
         node_X=mesh.nodes_X.copy(),
         node_u=node_u,
         node_v=node_v,
+        root_force=root_force,
+        root_moment=root_moment,
         n_elements=mesh.n_elements,
         dt=h,
         rho_inf=rho_inf,
