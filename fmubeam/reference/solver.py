@@ -202,6 +202,12 @@ def _prescribed_rates(
 
 # --- equations of motion ------------------------------------------------------------------
 
+Vector = np.ndarray
+# q, q̇, q̈ (all coordinates) and ω, ω̇.
+HubState = tuple[np.ndarray, np.ndarray, np.ndarray, float, float]
+# Residual R and its Jacobians ∂R/∂z (K), ∂R/∂ż (C), ∂R/∂z̈ (M).
+Linearisation = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
 
 class _BeamOnHub:
     """The discretised equations, written as a residual R(z, ż, z̈, t) with its Jacobians."""
@@ -273,12 +279,12 @@ class _PrescribedHub(_BeamOnHub):
         super().__init__(mesh, J)
         self.rates = rates
 
-    def state(self, z, zd, zdd, t):
+    def state(self, z: Vector, zd: Vector, zdd: Vector, t: float) -> HubState:
         q = self.positions(z)
         w, a = self.rates(t)
         return q, self.full(zd), self.full(zdd), w, a
 
-    def residual(self, z, zd, zdd, t):
+    def residual(self, z: Vector, zd: Vector, zdd: Vector, t: float) -> Linearisation:
         q, qd, qdd, w, a = self.state(z, zd, zdd, t)
         generalized, stiffness = self.beam_terms(q, qd, qdd, w, a)
         residual = generalized[self.free]
@@ -295,11 +301,11 @@ class _FreeHub(_BeamOnHub):
         super().__init__(mesh, J)
         self.applied_torque = torque
 
-    def state(self, z, zd, zdd, t):
+    def state(self, z: Vector, zd: Vector, zdd: Vector, t: float) -> HubState:
         n = self.n_beam
-        return self.positions(z), self.full(zd[:n]), self.full(zdd[:n]), zd[n], zdd[n]
+        return self.positions(z), self.full(zd[:n]), self.full(zdd[:n]), float(zd[n]), float(zdd[n])
 
-    def residual(self, z, zd, zdd, t):
+    def residual(self, z: Vector, zd: Vector, zdd: Vector, t: float) -> Linearisation:
         n = self.n_beam
         f = self.free
         q, qd, qdd, w, a = self.state(z, zd, zdd, t)
