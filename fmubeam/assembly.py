@@ -306,8 +306,11 @@ def build_model(
     accel_sym = ca.vertcat(*[accel_g[i] for i in range(3) if accel_g[i].is_symbolic()])
 
     # -- fields ------------------------------------------------------------------------
-    psi = axial_shapes(max(na, 1), quad.xi)[:, :na]
-    psi_tip = axial_shapes(max(na, 1), np.array([1.0]))[:, :na, 0]
+    basis = modes.axial_basis
+    if basis == "auto":  # avoid membrane locking where the strain couples v'² and u'
+        basis = "complete" if spec.axial_strain in ("moderate", "green") else "rod"
+    psi = axial_shapes(max(na, 1), quad.xi, basis)[:, :na]
+    psi_tip = axial_shapes(max(na, 1), np.array([1.0]), basis)[:, :na, 0]
     phi = bending_shapes(nb, quad.xi)
     phi_tip = bending_shapes(nb, np.array([1.0]))[:, :, 0]
     needs_foreshortening = spec.axial in ("stretch", "inextensible")
@@ -501,7 +504,10 @@ def build_model(
         [Q, Qd, Qdd, *given_motion, p_sym],
         [given(ca.vertcat(*out_exprs), Qdd) if out_exprs else ca.SX.zeros(0)],
     )
-    return _to_model(spec, beam, hub, name, parameter_list, mech, out_sx, wanted, na, nv, nw)
+    model = _to_model(spec, beam, hub, name, parameter_list, mech, out_sx, wanted, na, nv, nw)
+    model.info["axial_basis"] = basis if na else None
+    model.info["mechanics"] = mech  # (Q, Q̇, given hub motion, physical p) -> (M, rhs)
+    return model
 
 
 def _state_variables(spec, beam, hub, na, nv, nw, free) -> list[Variable]:

@@ -59,12 +59,25 @@ def bending_shapes(count: int, xi: np.ndarray) -> np.ndarray:
     return out
 
 
-def axial_shapes(count: int, xi: np.ndarray) -> np.ndarray:
-    """Fixed-free rod modes: array (2, count, len(xi)) of ψ = sin((2i−1)πξ/2) and ψ'."""
+AXIAL_BASES = ("rod", "complete")
+
+
+def axial_shapes(count: int, xi: np.ndarray, basis: str = "rod") -> np.ndarray:
+    """Axial shapes: array (2, count, len(xi)) of ψ and ψ'.
+
+    ``"rod"``: the fixed-free rod modes sin((2i−1)πξ/2), whose slopes all vanish at the tip.
+    ``"complete"``: sin(iπξ/2), i = 1, 2, …, which contains the rod modes and also shapes
+    with a tip slope. A strain u' + ½v'² must be able to vanish at the free tip where v'
+    does not; with rod modes alone it cannot, the axial field then locks the bending
+    (membrane locking) and the results converge only like 1/(number of axial modes).
+    """
     if not 1 <= count <= MAX_MODES:
         raise ValueError(f"number of axial modes must be 1..{MAX_MODES}, got {count}")
+    if basis not in AXIAL_BASES:
+        raise ValueError(f"unknown axial basis {basis!r}; allowed: {', '.join(AXIAL_BASES)}")
     xi = np.asarray(xi, dtype=float)
-    k = (2 * np.arange(1, count + 1) - 1) * np.pi / 2
+    index = np.arange(1, count + 1)
+    k = ((2 * index - 1) if basis == "rod" else index) * np.pi / 2
     return np.stack([np.sin(np.outer(k, xi)), k[:, None] * np.cos(np.outer(k, xi))])
 
 
@@ -121,8 +134,13 @@ class Modes:
     inplane: int = 4
     outofplane: int = 0
     axial: int = 1
+    axial_basis: str = "auto"  # "rod", "complete", or "auto": complete where strain couples
 
     def __post_init__(self) -> None:
+        if self.axial_basis not in ("auto", *AXIAL_BASES):
+            raise ValueError(
+                f"unknown axial basis {self.axial_basis!r}; allowed: auto, {', '.join(AXIAL_BASES)}"
+            )
         for key in ("inplane", "outofplane", "axial"):
             value = getattr(self, key)
             if not isinstance(value, int) or isinstance(value, bool):

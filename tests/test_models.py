@@ -1,0 +1,204 @@
+"""The symbolic models against physics: analytic and published frequencies, closed forms,
+conservation laws and Kane's spin-up."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from fmubeam import formulations
+from fmubeam.analysis import equilibrium, natural_frequencies
+from fmubeam.assembly import build_model
+from fmubeam.beam import BeamProperties, preset
+from fmubeam.hub import HubMotion
+from fmubeam.modes import Modes
+from fmubeam.pysim import simulate_model
+
+from .published import CLAMPED_FREE_BETA_L, ROTATING_FLAPWISE_FIRST
+
+KANE = preset("kane1987")
+SPIN_SCALE = math.sqrt(KANE.rhoA * KANE.L**4 / KANE.EI)  # λ = Ω · SPIN_SCALE
+STIFFENING = [k for k in formulations.KEYS if formulations.get(k).stiffens]
+WITH_AXIAL = [k for k in formulations.KEYS if formulations.get(k).has_axial_field]
+
+
+def spin(key: str, omega: float) -> dict[str, float]:
+    """Parameters for steady spin at ``omega``; Likins' nominal spin is the spin itself."""
+    return {"hub.Omega": omega, **({"likins.Omega": omega} if key == "likins" else {})}
+
+
+@pytest.mark.parametrize("key", formulations.KEYS)
+def test_non_rotating_frequencies(key: str) -> None:
+    model = build_model(
+        key, hub=HubMotion(kind="constant", Omega=0.0), modes=Modes(inplane=5, axial=3)
+    )
+    frequencies = natural_frequencies(model)
+    scale = math.sqrt(KANE.EI / (KANE.rhoA * KANE.L**4))
+    for n, beta_l in enumerate(CLAMPED_FREE_BETA_L):
+        assert frequencies[n] == pytest.approx(beta_l**2 * scale, rel=1e-3)
+    if formulations.get(key).has_axial_field:
+        axial = math.sqrt(KANE.EA / (KANE.rhoA * KANE.L**2))
+        for n in (1, 2):
+            expected = (2 * n - 1) * math.pi / 2 * axial
+            assert np.min(np.abs(frequencies / expected - 1)) < 1e-3
+
+
+@pytest.mark.parametrize("key", formulations.KEYS)
+def test_rotating_flapwise_frequency_against_published_table(key: str) -> None:
+    model = build_model(
+        key, hub=HubMotion(kind="constant"), modes=Modes(inplane=0, outofplane=5, axial=4)
+    )
+    for spin_rate in (1, 3, 6, 9, 12):
+        omega = spin_rate / SPIN_SCALE
+        first = natural_frequencies(model, parameters=spin(key, omega))[0] * SPIN_SCALE
+        if key == "conventional":  # no geometric stiffening at all
+            assert first == pytest.approx(ROTATING_FLAPWISE_FIRST[0], rel=1e-3)
+        else:
+            assert first == pytest.approx(ROTATING_FLAPWISE_FIRST[spin_rate], rel=5e-3)
+
+
+def test_conventional_chordwise_frequency_vanishes_at_first_bending_frequency() -> None:
+    model = build_model(
+        "conventional", hub=HubMotion(kind="constant"), modes=Modes(inplane=4, axial=2)
+    )
+    omega_1 = KANE.first_bending_frequency()
+    below = natural_frequencies(model, parameters={"hub.Omega": 0.6 * omega_1})[0]
+    assert below == pytest.approx(math.sqrt(1 - 0.6**2) * omega_1, rel=1e-2)
+    assert natural_frequencies(model, parameters={"hub.Omega": 0.99 * omega_1})[0] < 0.2 * omega_1
+    assert natural_frequencies(model, parameters={"hub.Omega": 1.02 * omega_1})[0] == 0.0
+
+
+@pytest.mark.parametrize("key", ["kane", "vigneron", "banerjee", "likins"])
+def test_chordwise_frequency_of_stiffening_formulations(key: str) -> None:
+    """In-plane, inextensible: ω_c² = ω_f(λ)² − Ω² with the published flapwise ω_f."""
+    model = build_model(key, hub=HubMotion(kind="constant"), modes=Modes(inplane=5, axial=2))
+    for spin_rate in (2, 6, 12):
+        omega = spin_rate / SPIN_SCALE
+        first = natural_frequencies(model, parameters=spin(key, omega))[0] * SPIN_SCALE
+        expected = math.sqrt(ROTATING_FLAPWISE_FIRST[spin_rate] ** 2 - spin_rate**2)
+        assert first == pytest.approx(expected, rel=5e-3)
+
+
+@pytest.mark.parametrize("key", WITH_AXIAL)
+@pytest.mark.parametrize("omega", [4.0, 10.0])
+def test_steady_spin_axial_tip_stretch(key: str, omega: float) -> None:
+    model = build_model(key, hub=HubMotion(kind="constant"), modes=Modes(inplane=2, axial=4))
+    params = spin(key, omega)
+    state = equilibrium(model, parameters=params)
+    outputs = model.output_function(0.0, state, [], model.parameter_values(params))
+    tip_u = float(outputs[model.output_names.index("tip.u")])
+    closed_form = KANE.rhoA * omega**2 * KANE.L**3 / (3 * KANE.EA)
+    k = math.sqrt(KANE.rhoA * omega**2 / KANE.EA)
+    exact = math.tan(k * KANE.L) / k - KANE.L  # EA u'' = −ρΩ²(x + u), u(0) = 0, u'(L) = 0
+    assert tip_u == pytest.approx(closed_form, rel=2e-3)
+    assert tip_u == pytest.approx(exact, rel=2e-3)
+
+
+@pytest.fixture(scope="module")
+def kane_spinup_runs() -> dict[tuple[str, float], np.ndarray]:
+    runs = {}
+    for omega_s in (1.0, 4.0):
+        for key in formulations.KEYS:
+            model = build_model(
+                key, hub=HubMotion(Omega_s=omega_s), modes=Modes(inplane=3, axial=2)
+            )
+            runs[key, omega_s] = simulate_model(
+                model, stop_time=30.0, output_interval=0.05, rtol=1e-7, atol=1e-7
+            )
+    return runs
+
+
+def test_conventional_diverges_in_kane_spinup(kane_spinup_runs) -> None:
+    result = kane_spinup_runs["conventional", 4.0]
+    before_end = result["time"] < 15.0
+    assert np.max(np.abs(result["tip.v"][before_end])) > 1.0
+
+
+@pytest.mark.parametrize("key", STIFFENING)
+def test_stiffening_formulations_stay_bounded_and_lag(key: str, kane_spinup_runs) -> None:
+    result = kane_spinup_runs[key, 4.0]
+    assert np.all(np.isfinite(result["tip.v"]))
+    assert np.max(np.abs(result["tip.v"])) < 1.0
+    during = (result["time"] > 2.0) & (result["time"] < 10.0)
+    assert np.all(result["tip.v"][during] < 0.0)  # the beam lags the hub
+
+
+def test_all_formulations_agree_at_slow_spinup(kane_spinup_runs) -> None:
+    peaks = {k: np.min(kane_spinup_runs[k, 1.0]["tip.v"]) for k in formulations.KEYS}
+    reference = peaks["nonlinear"]
+    for key, peak in peaks.items():
+        assert peak == pytest.approx(reference, rel=0.06), key
+
+
+@pytest.mark.parametrize("key", formulations.KEYS)
+def test_free_hub_conserves_angular_momentum_and_energy(key: str) -> None:
+    model = build_model(key, hub=HubMotion(kind="free", J=40.0), modes=Modes(inplane=2, axial=1))
+    result = simulate_model(
+        model,
+        stop_time=4.0,
+        output_interval=0.1,
+        rtol=1e-12,
+        atol=1e-12,
+        start_values={"hub.omega": 1.5, "q.v[1]": 0.05},
+    )
+    momentum = result["H"]
+    assert np.max(np.abs(momentum - momentum[0])) < 1e-8 * abs(momentum[0])
+    if formulations.get(key).energy_conserving:
+        energy = result["energy.kinetic"] + result["energy.strain"]
+        assert np.max(np.abs(energy - energy[0])) < 1e-8 * abs(energy[0])
+
+
+@pytest.mark.parametrize("key", formulations.KEYS)
+def test_mass_matrix_symmetric_positive_definite(key: str) -> None:
+    model = build_model(
+        key, hub=HubMotion(kind="free", J=40.0), modes=Modes(inplane=3, outofplane=2, axial=2)
+    )
+    mechanics = model.info["mechanics"]
+    rng = np.random.default_rng(1)
+    n = mechanics.size1_in(0)
+    for _ in range(3):
+        q = rng.normal(scale=0.05, size=n)
+        args = [q, rng.normal(size=n)] + [
+            np.zeros(mechanics.size1_in(i)) for i in range(2, mechanics.n_in() - 1)
+        ]
+        mass = np.array(
+            mechanics(*args, model.parameter_values()[: mechanics.size1_in(mechanics.n_in() - 1)])[
+                0
+            ]
+        )
+        assert np.allclose(mass, mass.T, rtol=1e-12, atol=1e-12 * np.abs(mass).max())
+        assert np.linalg.eigvalsh(mass).min() > 0
+
+
+def test_bad_input_is_rejected_with_a_clear_message() -> None:
+    with pytest.raises(ValueError, match="unknown formulation 'kain'.*kane"):
+        build_model("kain")
+    with pytest.raises(ValueError, match="L must be a finite number > 0"):
+        BeamProperties(L=-1.0, rhoA=1.0, EI=1.0, EA=1.0)
+    with pytest.raises(ValueError, match="EI must be a finite number > 0"):
+        BeamProperties(L=1.0, rhoA=1.0, EI=float("nan"), EA=1.0)
+    with pytest.raises(ValueError, match="at least one bending mode"):
+        Modes(inplane=0, outofplane=0)
+    with pytest.raises(ValueError, match="give >= 1 axial mode"):
+        build_model("hanagud_sarkar", modes=Modes(axial=0))
+    with pytest.raises(ValueError, match="unknown output"):
+        build_model("kane", outputs=["tip.x"])
+    with pytest.raises(ValueError, match="unknown beam preset"):
+        build_model("kane", beam="kane1988")
+    with pytest.raises(ValueError, match="free hub needs an inertia"):
+        HubMotion(kind="free", J=0.0)
+
+
+def test_ten_mode_model_derives_quickly() -> None:
+    """Modal tensors keep the expressions small: 10 bending and 3 axial modes, both planes."""
+    import time
+
+    start = time.perf_counter()
+    model = build_model("hanagud_sarkar", modes=Modes(inplane=10, outofplane=10, axial=3))
+    elapsed = time.perf_counter() - start
+    assert elapsed < 30.0
+    instructions = ca.Function("f", [model.t, model.x, model.u, model.p], [model.xdot])
+    assert instructions.n_instructions() > 0
