@@ -24,7 +24,7 @@ def _time_grid(stop_time: float, output_interval: float) -> np.ndarray:
         raise ValueError(
             f"output_interval must be > 0 and <= stop_time ({stop_time}), got {output_interval!r}"
         )
-    count = int(round(stop_time / output_interval))
+    count = round(stop_time / output_interval)
     return np.linspace(0.0, count * output_interval, count + 1)
 
 

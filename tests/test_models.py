@@ -174,7 +174,7 @@ def test_mass_matrix_symmetric_positive_definite(key: str) -> None:
 
 
 def test_bad_input_is_rejected_with_a_clear_message() -> None:
-    with pytest.raises(ValueError, match="unknown formulation 'kain'.*kane"):
+    with pytest.raises(ValueError, match=r"unknown formulation 'kain'.*kane"):
         build_model("kain")
     with pytest.raises(ValueError, match="L must be a finite number > 0"):
         BeamProperties(L=-1.0, rhoA=1.0, EI=1.0, EA=1.0)
