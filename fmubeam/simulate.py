@@ -31,6 +31,8 @@ FmiType = Literal["CoSimulation", "ModelExchange"]
 class UnitRunner:
     """An extracted unit, its model description and one instance, reused across runs.
 
+    ``fmu_path`` is a .fmu file (extracted to a temporary folder) or an extracted folder.
+
     Each :meth:`simulate` after the first calls ``fmi2Reset`` so that every run starts
     from the state right after instantiation.
     """
@@ -49,7 +51,12 @@ class UnitRunner:
             )
         self.fmu_path = Path(fmu_path)
         self.fmi_type: FmiType = fmi_type
-        self.unzip_dir = Path(fmpy.extract(str(self.fmu_path)))
+        # an already extracted unit is used in place and left alone by close()
+        self._owns_directory = not (self.fmu_path / "modelDescription.xml").is_file()
+        if self._owns_directory:
+            self.unzip_dir = Path(fmpy.extract(str(self.fmu_path)))
+        else:
+            self.unzip_dir = self.fmu_path
         try:
             self.model_description = fmpy.read_model_description(
                 str(self.unzip_dir), validate=validate
@@ -70,7 +77,7 @@ class UnitRunner:
             )
             self.instance.instantiate()
         except BaseException:
-            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+            self._remove_directory()
             raise
         self._runs = 0
 
@@ -119,7 +126,11 @@ class UnitRunner:
         if instance is not None:
             instance.freeInstance()
             self.instance = None
-        shutil.rmtree(self.unzip_dir, ignore_errors=True)
+        self._remove_directory()
+
+    def _remove_directory(self) -> None:
+        if self._owns_directory:
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
     def __enter__(self) -> UnitRunner:
         return self

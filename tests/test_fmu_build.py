@@ -1,0 +1,202 @@
+"""Building units: cache, compiler discovery, reproducibility, shipped sources, beams."""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+
+import casadi as ca
+import fmpy
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+import fmubeam.fmu.build as build
+from fmubeam.fmu import (
+    CompilerNotFoundError,
+    build_fmu,
+    fmi_headers_dir,
+    generate_unit_sources,
+)
+from fmubeam.model import Model, Variable
+from fmubeam.simulate import simulate
+
+
+def decay_model(rate: float = 0.5, name: str = "decay") -> Model:
+    """x' = -a x, x(0) = 1: x = exp(-a t)."""
+    t = ca.MX.sym("t")
+    x = ca.MX.sym("x", 1)
+    u = ca.MX.sym("u", 0)
+    p = ca.MX.sym("p", 1)
+    return Model(
+        name=name,
+        description="exponential decay",
+        t=t,
+        x=x,
+        u=u,
+        p=p,
+        xdot=-p[0] * x,
+        y=ca.vertcat(2 * x),
+        states=(Variable("x", 1.0),),
+        inputs=(),
+        parameters=(Variable("a", rate, "1/s", variability="tunable"),),
+        outputs=(Variable("y"),),
+        stop_time=2.0,
+        output_interval=0.1,
+    )
+
+
+@pytest.fixture(scope="module")
+def decay_fmu(fmu_cache_dir: Path) -> Path:
+    return build_fmu(decay_model(), cache_dir=fmu_cache_dir)
+
+
+def test_decay_unit_is_valid_and_correct(decay_fmu: Path) -> None:
+    assert validate_fmu(str(decay_fmu)) == []
+    result = simulate(decay_fmu, start_values={"solver.rtol": 1e-10, "solver.atol": 1e-12})
+    np.testing.assert_allclose(result["x"], np.exp(-0.5 * result["time"]), atol=1e-9)
+
+
+def test_cache_hit_does_not_recompile(
+    decay_fmu: Path, fmu_cache_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("the compiler ran on a cache hit")
+
+    monkeypatch.setattr(build, "compile_binary", no_compiler)
+    assert build_fmu(decay_model(), cache_dir=fmu_cache_dir) == decay_fmu
+
+
+def test_path_argument_and_cache_environment_variable(
+    tmp_path: Path, decay_fmu: Path, fmu_cache_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("FMUBEAM_CACHE", str(fmu_cache_dir))
+    target = tmp_path / "out" / "decay.fmu"
+    assert build_fmu(decay_model(), target) == target
+    assert target.read_bytes() == decay_fmu.read_bytes()  # taken from the cache
+
+
+def test_corrupt_cache_entry_is_rebuilt(tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    entry = build_fmu(decay_model(), cache_dir=cache)
+    entry.write_bytes(b"truncated")
+    rebuilt = build_fmu(decay_model(), cache_dir=cache)
+    assert rebuilt == entry
+    assert zipfile.is_zipfile(rebuilt) and validate_fmu(str(rebuilt)) == []
+
+
+def test_a_changed_model_gets_a_new_unit(fmu_cache_dir: Path, decay_fmu: Path) -> None:
+    same = generate_unit_sources(decay_model())
+    assert same.guid == generate_unit_sources(decay_model()).guid  # reproducible
+    changed = generate_unit_sources(decay_model(rate=0.7))  # another start value
+    assert changed.guid != same.guid
+    assert build.cache_key(changed) != build.cache_key(same)
+    assert fmpy.read_model_description(str(decay_fmu)).guid == same.guid
+
+
+def test_missing_compiler_is_named(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("CC", "no-such-compiler-fmubeam")
+    with pytest.raises(CompilerNotFoundError, match=r"no-such-compiler-fmubeam.*CC"):
+        build_fmu(decay_model(name="no_compiler"), cache_dir=tmp_path)
+    monkeypatch.delenv("CC")
+    monkeypatch.setattr(build.shutil, "which", lambda name: None)
+    with pytest.raises(CompilerNotFoundError, match="no C compiler found"):
+        build.find_c_compiler()
+
+
+def test_concurrent_builds_share_one_cache_entry(tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    script = textwrap.dedent(
+        f"""
+        import sys
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        from test_fmu_build import decay_model
+        from fmubeam.fmu import build_fmu
+        print(build_fmu(decay_model(name="concurrent"), cache_dir={str(cache)!r}))
+        """
+    )
+    processes = [
+        subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
+    paths = {process.communicate()[0].strip() for process in processes}
+    assert all(process.returncode == 0 for process in processes)
+    assert len(paths) == 1
+    assert sorted(p.name for p in cache.glob("*.fmu")) == [Path(paths.pop()).name]
+    assert not list(cache.glob(".build-*"))
+    (entry,) = cache.glob("*.fmu")
+    assert validate_fmu(str(entry)) == []
+
+
+def test_shipped_sources_rebuild_the_unit(decay_fmu: Path, tmp_path: Path) -> None:
+    directory = Path(fmpy.extract(str(decay_fmu), unzipdir=str(tmp_path / "unit")))
+    sources = directory / "sources"
+    binary = directory / "binaries" / "linux64" / "decay.so"
+    binary.unlink()
+    c_files = sorted(str(p) for p in sources.glob("*.c"))
+    subprocess.run(
+        ["gcc", *build.COMPILE_FLAGS, f"-I{fmi_headers_dir()}", f"-I{sources}", *c_files,
+         "-o", str(binary), "-lm"],
+        check=True,
+    )  # fmt: skip
+    assert "cc " in (sources / "BUILD.txt").read_text()
+    result = simulate(directory, stop_time=1.0)
+    np.testing.assert_allclose(result["x"], np.exp(-0.5 * result["time"]), atol=1e-6)
+
+
+def test_wrapper_compiles_without_warnings(tmp_path: Path) -> None:
+    sources = generate_unit_sources(decay_model())
+    for name, text in sources.files.items():
+        (tmp_path / name).write_text(text)
+    for wrapper in ("fmi2_unit.c", "ode_solvers.c"):
+        completed = subprocess.run(
+            ["gcc", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-fsyntax-only",
+             f"-I{fmi_headers_dir()}", f"-I{tmp_path}", str(tmp_path / wrapper)],
+            capture_output=True, text=True,
+        )  # fmt: skip
+        assert completed.returncode == 0, completed.stderr
+
+
+def test_only_fmi_functions_are_exported(decay_fmu: Path, tmp_path: Path) -> None:
+    if shutil.which("nm") is None:
+        pytest.skip("nm is not installed")
+    directory = Path(fmpy.extract(str(decay_fmu), unzipdir=str(tmp_path / "unit")))
+    binary = directory / "binaries" / "linux64" / "decay.so"
+    listing = subprocess.run(
+        ["nm", "-D", "--defined-only", str(binary)], capture_output=True, text=True, check=True
+    ).stdout
+    exported = [line.split()[-1] for line in listing.splitlines() if " T " in line]
+    assert exported and all(name.startswith("fmi2") for name in exported), exported
+
+
+def test_solver_defaults_are_build_options(tmp_path: Path) -> None:
+    sources = generate_unit_sources(decay_model(), solver={"solver.method": 2})
+    assert 'name="solver.method"' in sources.model_description
+    assert "#define UNIT_SOLVER_METHOD_START 2" in sources.files["unit_config.h"]
+    with pytest.raises(KeyError, match=r"solver\.nope"):
+        generate_unit_sources(decay_model(), solver={"solver.nope": 1})
+    with pytest.raises(ValueError, match=r"solver\.method"):
+        generate_unit_sources(decay_model(), solver={"solver.method": 5})
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("fmubeam.assembly") is None, reason="no beam assembly yet"
+)
+def test_small_beam_unit_is_valid_and_runs(fmu_cache_dir: Path) -> None:
+    from fmubeam.assembly import build_model
+    from fmubeam.modes import Modes
+
+    model = build_model("kane", modes=Modes(inplane=2))
+    path = build_fmu(model, cache_dir=fmu_cache_dir, solver={"solver.method": 2})
+    assert validate_fmu(str(path)) == []
+    description = fmpy.read_model_description(str(path))
+    names = {v.name for v in description.modelVariables}
+    assert {"tip.v", "hub.theta", "solver.method"} <= names
+    for fmi_type in ("CoSimulation", "ModelExchange"):
+        result = simulate(path, stop_time=1.0, output_interval=0.05, fmi_type=fmi_type)
+        assert np.all(np.isfinite(result["tip.v"]))
