@@ -56,25 +56,19 @@ class HubMotion:
 
 def kane_spinup(t, Omega_s, T_s):
     """Kane's spin-up profile: (θ, ω, ω̇) at time ``t``; numbers, arrays or CasADi symbols."""
-    if isinstance(t, ca.MX | ca.SX) or isinstance(Omega_s, ca.MX | ca.SX):
-        phase = 2 * ca.pi * t / T_s
-        during = t < T_s
-        theta = ca.if_else(
-            during,
-            Omega_s / T_s * (t**2 / 2 + (T_s / (2 * ca.pi)) ** 2 * (ca.cos(phase) - 1)),
-            Omega_s * (t - T_s / 2),
-        )
-        omega = ca.if_else(during, Omega_s / T_s * (t - T_s / (2 * ca.pi) * ca.sin(phase)), Omega_s)
-        alpha = ca.if_else(during, Omega_s / T_s * (1 - ca.cos(phase)), 0)
-        return theta, omega, alpha
-    t = np.asarray(t, dtype=float)
-    phase = 2 * np.pi * t / T_s
+    symbolic = any(isinstance(a, ca.MX | ca.SX) for a in (t, Omega_s, T_s))
+    if symbolic:
+        where, sin, cos, pi = ca.if_else, ca.sin, ca.cos, ca.pi
+    else:
+        where, sin, cos, pi = np.where, np.sin, np.cos, np.pi
+        t = np.asarray(t, dtype=float)
+    phase = 2 * pi * t / T_s
     during = t < T_s
-    theta = np.where(
+    theta = where(
         during,
-        Omega_s / T_s * (t**2 / 2 + (T_s / (2 * np.pi)) ** 2 * (np.cos(phase) - 1)),
+        Omega_s / T_s * (t**2 / 2 + (T_s / (2 * pi)) ** 2 * (cos(phase) - 1)),
         Omega_s * (t - T_s / 2),
     )
-    omega = np.where(during, Omega_s / T_s * (t - T_s / (2 * np.pi) * np.sin(phase)), Omega_s)
-    alpha = np.where(during, Omega_s / T_s * (1 - np.cos(phase)), 0.0)
+    omega = where(during, Omega_s / T_s * (t - T_s / (2 * pi) * sin(phase)), Omega_s)
+    alpha = where(during, Omega_s / T_s * (1 - cos(phase)), 0.0)
     return theta, omega, alpha

@@ -22,26 +22,11 @@ from fmubeam.reference import (
 )
 from fmubeam.reference.element import build_mesh, internal_force_and_tangent, strain_energy
 
-KANE = preset("kane1987")
-BETA_L = np.array([1.8751, 4.6941, 7.8548])
+from .published import CLAMPED_FREE_BETA_L, ROTATING_FLAPWISE_FIRST
 
-# First flapwise frequency ω_f·√(ρA L⁴/EI) of a uniform cantilever spinning at
-# λ = Ω·√(ρA L⁴/EI) about its root (R = 0): Wright et al. (1982), Hodges & Rutkowski (1981).
-PUBLISHED_FLAPWISE = {
-    0: 3.5160,
-    1: 3.6816,
-    2: 4.1373,
-    3: 4.7973,
-    4: 5.5850,
-    5: 6.4495,
-    6: 7.3604,
-    7: 8.2996,
-    8: 9.2568,
-    9: 10.2257,
-    10: 11.2023,
-    11: 12.1843,
-    12: 13.1702,
-}
+KANE = preset("kane1987")
+BETA_L = np.array(CLAMPED_FREE_BETA_L)
+PUBLISHED_FLAPWISE = ROTATING_FLAPWISE_FIRST
 
 
 def spin_time_scale(beam: BeamProperties) -> float:

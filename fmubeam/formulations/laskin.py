@@ -17,9 +17,13 @@ import casadi as ca
 from .base import Formulation, register
 
 
+def _load_ratio(ctx) -> ca.SX:
+    """λ̂ = ρΩ²L²/EA with Ω² = ω₂² + ω₃², the small parameter of the quasi-steady series."""
+    return ctx.rhoA * (ctx.omega[1] ** 2 + ctx.omega[2] ** 2) * ctx.L**2 / ctx.EA
+
+
 def _load_terms(ctx) -> list[tuple[ca.SX, object]]:
-    spin_squared = ctx.omega[1] ** 2 + ctx.omega[2] ** 2
-    load_ratio = ctx.rhoA * spin_squared * ctx.L**2 / ctx.EA
+    load_ratio = _load_ratio(ctx)
     terms = []
     for n, (g_r, g_l, _, _) in enumerate(ctx.quasi_steady_series, start=1):
         factor = ctx.EA / ctx.L * load_ratio**n
@@ -35,8 +39,7 @@ def quasi_steady_energy(ctx) -> ca.SX:
 
 def quasi_steady_tip_stretch(ctx) -> ca.SX:
     """u_qs(L), added to the transient tip displacement."""
-    spin_squared = ctx.omega[1] ** 2 + ctx.omega[2] ** 2
-    load_ratio = ctx.rhoA * spin_squared * ctx.L**2 / ctx.EA
+    load_ratio = _load_ratio(ctx)
     total = ca.SX(0)
     for n, (_, _, a_r, a_l) in enumerate(ctx.quasi_steady_series, start=1):
         total += load_ratio**n * (ctx.R * a_r + ctx.L * a_l)
