@@ -202,3 +202,24 @@ def test_ten_mode_model_derives_quickly() -> None:
     assert elapsed < 30.0
     instructions = ca.Function("f", [model.t, model.x, model.u, model.p], [model.xdot])
     assert instructions.n_instructions() > 0
+
+
+@pytest.mark.parametrize("key", formulations.KEYS)
+def test_base_acceleration_gives_the_static_cantilever_deflection(key: str) -> None:
+    """3D base motion: a uniform origin acceleration a loads the beam with −ρA·a, so the tip
+    deflects by −ρA a L⁴/(8 EI) in both bending planes and the root pushes back with −m a."""
+    model = build_model(
+        key, hub=HubMotion(kind="input3d"), modes=Modes(inplane=4, outofplane=4, axial=2)
+    )
+    accel = {"hub.accel[2]": 0.02, "hub.accel[3]": -0.03}
+    params = {"likins.Omega": 0.0} if key == "likins" else {}  # its load is frozen otherwise
+    state = equilibrium(model, parameters=params, inputs=accel)
+    inputs = [accel.get(v.name, 0.0) for v in model.inputs]
+    values = model.output_function(0.0, state, inputs, model.parameter_values(params))
+    outputs = dict(zip(model.output_names, np.array(values).ravel(), strict=True))
+    load = KANE.rhoA * KANE.L**4 / (8 * KANE.EI)
+    assert outputs["tip.v"] == pytest.approx(-load * 0.02, rel=1e-3)
+    assert outputs["tip.w"] == pytest.approx(load * 0.03, rel=1e-3)
+    mass = KANE.rhoA * KANE.L
+    assert outputs["root.force[2]"] == pytest.approx(-mass * 0.02, rel=1e-9)
+    assert outputs["root.force[3]"] == pytest.approx(mass * 0.03, rel=1e-9)
