@@ -140,8 +140,8 @@ def test_shipped_sources_rebuild_the_unit(decay_fmu: Path, tmp_path: Path) -> No
     binary.unlink()
     c_files = sorted(str(p) for p in sources.glob("*.c"))
     subprocess.run(
-        ["gcc", *build.COMPILE_FLAGS, f"-I{fmi_headers_dir()}", f"-I{sources}", *c_files,
-         "-o", str(binary), "-lm"],
+        ["gcc", *build.COMPILE_FLAGS, *build.LINK_FLAGS, f"-I{fmi_headers_dir()}",
+         f"-I{sources}", *c_files, "-o", str(binary), "-lm"],
         check=True,
     )  # fmt: skip
     assert "cc " in (sources / "BUILD.txt").read_text()

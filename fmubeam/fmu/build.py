@@ -37,7 +37,9 @@ from fmubeam.model import Model
 log = logging.getLogger(__name__)
 
 WRAPPER_FILES = ("fmi2_unit.c", "ode_solvers.c", "ode_solvers.h")
-COMPILE_FLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99")
+COMPILE_FLAGS = ("-O2", "-fPIC", "-fvisibility=hidden", "-std=c99")
+LINK_FLAGS = ("-shared",)
+LIBRARIES = ("-lm",)
 CACHE_ENV = "FMUBEAM_CACHE"
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 DATE_PLACEHOLDER = "1970-01-01T00:00:00Z"
@@ -103,7 +105,7 @@ def _package_version() -> str:
 
 
 def _build_note(model_identifier: str, source_files: list[str]) -> str:
-    flags = " ".join(COMPILE_FLAGS)
+    flags = " ".join((*COMPILE_FLAGS, *LINK_FLAGS))
     return (
         f"Unit {model_identifier}: all C sources needed to rebuild the shared library.\n"
         "The FMI 2.0 headers (fmi2Functions.h, fmi2FunctionTypes.h, fmi2TypesPlatform.h)\n"
@@ -186,30 +188,43 @@ def find_c_compiler(cc: str | None = None) -> list[str]:
 def compile_binary(sources_dir: Path, output: Path, *, cc: str | None = None) -> float:
     """Compile the sources in ``sources_dir`` into the shared library ``output``.
 
-    Returns the compile time in seconds.
+    Each C file is compiled in its own process (the generated equations dominate, the
+    wrapper compiles alongside), then linked. Returns the elapsed time in seconds.
     """
     compiler = find_c_compiler(cc)
-    c_files = sorted(str(p) for p in Path(sources_dir).glob("*.c"))
-    command = [
-        *compiler,
-        *COMPILE_FLAGS,
-        f"-I{fmi_headers_dir()}",
-        f"-I{sources_dir}",
-        *c_files,
-        "-o",
-        str(output),
-        "-lm",
-    ]
+    c_files = sorted(Path(sources_dir).glob("*.c"))
+    includes = (f"-I{fmi_headers_dir()}", f"-I{sources_dir}")
     output.parent.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    completed = subprocess.run(command, capture_output=True, text=True, check=False)
-    elapsed = time.perf_counter() - started
-    if completed.returncode != 0:
-        raise FmuBuildError(
-            f"compiling {output.name} failed (exit code {completed.returncode}):\n"
-            f"{shlex.join(command)}\n{completed.stderr.strip()}"
-        )
-    return elapsed
+    with tempfile.TemporaryDirectory(prefix="fmubeam-objects-") as objects_dir:
+        objects = [Path(objects_dir, c_file.stem + ".o") for c_file in c_files]
+        commands = [
+            [*compiler, *COMPILE_FLAGS, *includes, "-c", str(c_file), "-o", str(obj)]
+            for c_file, obj in zip(c_files, objects, strict=True)
+        ]
+        processes = [
+            subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for command in commands
+        ]
+        for command, process in zip(commands, processes, strict=True):
+            _, errors = process.communicate()
+            if process.returncode != 0:
+                _raise_build_error(output, command, process.returncode, errors)
+        link = [
+            *compiler, *COMPILE_FLAGS, *LINK_FLAGS, *map(str, objects), "-o", str(output),
+            *LIBRARIES,
+        ]  # fmt: skip
+        completed = subprocess.run(link, capture_output=True, text=True, check=False)
+        if completed.returncode != 0:
+            _raise_build_error(output, link, completed.returncode, completed.stderr)
+    return time.perf_counter() - started
+
+
+def _raise_build_error(output: Path, command: list[str], code: int, errors: str) -> None:
+    raise FmuBuildError(
+        f"building {output.name} failed (exit code {code}):\n{shlex.join(command)}\n"
+        f"{errors.strip()}"
+    )
 
 
 def _generation_time() -> str:
