@@ -13,7 +13,9 @@ motion is written by hand.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -64,6 +66,42 @@ UNITS = {
     "energy": "J",
     "H": "kg.m2/s",
 }
+
+
+# Every parameter a beam model can have; which ones a given model has depends on its
+# formulation and hub motion. Any of them can be fixed (folded into the code as a number).
+PARAMETER_NAMES = (
+    "beam.L",
+    "beam.rhoA",
+    "beam.EI",
+    "beam.EI_w",
+    "beam.EA",
+    "hub.R",
+    "hub.J",
+    "likins.Omega",
+    "spinup.Omega_s",
+    "spinup.T_s",
+    "hub.Omega",
+)
+HUB_PARAMETERS = ("spinup.Omega_s", "spinup.T_s", "hub.Omega")
+
+
+def _check_fixed(fixed: Mapping[str, float] | None) -> dict[str, float]:
+    """Fixed parameter values by name, checked: known names, finite numbers."""
+    checked: dict[str, float] = {}
+    for key, value in (fixed or {}).items():
+        if key not in PARAMETER_NAMES:
+            raise ValueError(
+                f"cannot fix {key!r}: not a parameter; fixable: {', '.join(PARAMETER_NAMES)}"
+            )
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"fixed parameter {key!r} must be a number, got {value!r}") from None
+        if not math.isfinite(number):
+            raise ValueError(f"fixed parameter {key!r} must be finite, got {value!r}")
+        checked[key] = number
+    return checked
 
 
 def _unit_of(name: str) -> str:
@@ -179,12 +217,18 @@ def build_model(
     modes: Modes | None = None,
     outputs: tuple[str, ...] | list[str] | None = None,
     name: str | None = None,
+    fixed: Mapping[str, float] | None = None,
 ) -> Model:
-    """The symbolic model of a beam on a hub for one formulation.
+    """The symbolic model of a beam on a hub for one formulation, pruned to what is asked.
 
     ``outputs`` picks computed outputs from :data:`ALL_OUTPUTS` (None: every one that
-    applies); states are always available. Physical parameters stay symbolic.
+    applies); states are always available. A planar hub motion without out-of-plane modes
+    has no out-of-plane states, inputs or outputs. Parameters stay symbolic (tunable in a
+    unit) except those in ``fixed`` (names from :data:`PARAMETER_NAMES`), which are
+    substituted as numbers before code generation, so terms they zero vanish, and are not
+    parameters of the model. Fixing a parameter the model does not have changes nothing.
     """
+    fixed_values = _check_fixed(fixed)
     spec = formulations.get(formulation) if isinstance(formulation, str) else formulation
     beam = _resolve_beam(beam)
     hub = hub or HubMotion()
@@ -485,6 +529,7 @@ def build_model(
     candidates["energy.kinetic"] = T_beam + 0.5 * par["J"] * omega_g[2] ** 2
     candidates["energy.strain"] = U + U_stiff
     candidates["H"] = H_full[2] + par["J"] * omega_g[2]
+    assert set(candidates) == set(available_outputs(spec, hub, modes))
     wanted = [n for n in ALL_OUTPUTS if n in candidates and (outputs is None or n in outputs)]
     if outputs is not None:
         missing = [o for o in outputs if o not in candidates]
@@ -494,20 +539,86 @@ def build_model(
                 f"with hub motion {hub.kind!r}; available: {', '.join(candidates)}"
             )
 
+    # -- fixed parameters become numbers; the others stay symbolic -----------------------
+    out_exprs = [candidates[n] for n in wanted if n != "hub.theta"]
+    y_sx = given(ca.vertcat(*out_exprs), Qdd) if out_exprs else ca.SX.zeros(0)
+    folded = [
+        (variable, symbol) for variable, symbol in parameter_list if variable.name in fixed_values
+    ]
+    if folded:
+        M, rhs, y_sx = ca.substitute(
+            [M, rhs, y_sx],
+            [symbol for _, symbol in folded],
+            [ca.SX(fixed_values[variable.name]) for variable, _ in folded],
+        )
+    parameter_list = [pair for pair in parameter_list if pair[0].name not in fixed_values]
+
     # -- numeric functions ---------------------------------------------------------------
     p_sym = ca.vertcat(*[symbol for _, symbol in parameter_list])
-    out_exprs = [candidates[n] for n in wanted if n != "hub.theta"]
     given_motion = [torque] if free else [omega_sym, alpha_sym, accel_sym]
     mech = ca.Function("mechanics", [Q, Qd, *given_motion, p_sym], [M, rhs])
-    out_sx = ca.Function(
-        "outputs",
-        [Q, Qd, Qdd, *given_motion, p_sym],
-        [given(ca.vertcat(*out_exprs), Qdd) if out_exprs else ca.SX.zeros(0)],
+    out_sx = ca.Function("outputs", [Q, Qd, Qdd, *given_motion, p_sym], [y_sx])
+    model = _to_model(
+        spec, beam, hub, name, parameter_list, mech, out_sx, wanted, na, nv, nw, fixed_values
     )
-    model = _to_model(spec, beam, hub, name, parameter_list, mech, out_sx, wanted, na, nv, nw)
     model.info["axial_basis"] = basis if na else None
     model.info["mechanics"] = mech  # (Q, Q̇, given hub motion, physical p) -> (M, rhs)
+    model.info["outputs_sx"] = out_sx  # (Q, Q̇, Q̈, given hub motion, physical p) -> y
+    model.info["fixed"] = {
+        key: value
+        for key, value in fixed_values.items()
+        if key in {v.name for v, _ in folded} or key in model.info["hub_fixed"]
+    }
     return model
+
+
+def available_outputs(
+    formulation: str | Formulation, hub: HubMotion, modes: Modes
+) -> tuple[str, ...]:
+    """The computed outputs (of :data:`ALL_OUTPUTS`) a model of this kind can have.
+
+    States are outputs of a unit by their own names in addition (a free hub's
+    ``hub.theta`` and ``hub.omega`` are states).
+    """
+    spec = formulations.get(formulation) if isinstance(formulation, str) else formulation
+    three_d = (not hub.planar) or modes.outofplane > 0
+    present = {
+        "tip.u": spec.axial != "rigid",
+        "tip.v": modes.inplane > 0,
+        "tip.w": modes.outofplane > 0,
+        "hub.theta": hub.kind in ("spinup", "constant"),
+        "hub.omega": hub.kind in ("spinup", "constant"),
+        "hub.torque": hub.kind != "free",
+        "root.force[1]": True,
+        "root.force[2]": True,
+        "root.force[3]": three_d,
+        "root.moment[1]": three_d,
+        "root.moment[2]": three_d,
+        "root.moment[3]": True,
+        "energy.kinetic": True,
+        "energy.strain": True,
+        "H": True,
+    }
+    return tuple(name for name in ALL_OUTPUTS if present[name])
+
+
+def unpruned_model(
+    formulation: str = "kane",
+    beam: BeamProperties | str = "kane1987",
+    hub: HubMotion | None = None,
+    modes: Modes | None = None,
+    name: str | None = None,
+) -> Model:
+    """The general model a pruned one is cut from, for comparison.
+
+    General 3D base motion as inputs (a free hub keeps its planar spin coordinate),
+    out-of-plane modes as many as in-plane ones, every output, every parameter symbolic.
+    """
+    hub = hub or HubMotion()
+    modes = modes or Modes()
+    general_hub = hub if hub.kind == "free" else replace(hub, kind="input3d")
+    general_modes = replace(modes, outofplane=max(modes.outofplane, modes.inplane))
+    return build_model(formulation, beam, general_hub, general_modes, outputs=None, name=name)
 
 
 def _state_variables(spec, beam, hub, na, nv, nw, free) -> list[Variable]:
@@ -556,7 +667,9 @@ def _state_variables(spec, beam, hub, na, nv, nw, free) -> list[Variable]:
     return positions + rates
 
 
-def _to_model(spec, beam, hub, name, parameter_list, mech, out_sx, wanted, na, nv, nw) -> Model:
+def _to_model(
+    spec, beam, hub, name, parameter_list, mech, out_sx, wanted, na, nv, nw, fixed_values
+) -> Model:
     """Wrap the SX mechanics in an MX model: hub motion from t, u or p; q̈ from a solve."""
     free = hub.kind == "free"
     n_q = na + nv + nw + int(free)
@@ -597,18 +710,23 @@ def _to_model(spec, beam, hub, name, parameter_list, mech, out_sx, wanted, na, n
                 nominal=max(abs(hub.Omega), 1.0),
             )
         ]
+    hub_fixed = {v.name: fixed_values[v.name] for v in hub_parameters if v.name in fixed_values}
+    hub_parameters = [v for v in hub_parameters if v.name not in hub_fixed]
     all_parameters = variables + hub_parameters
     p = ca.MX.sym("p", len(all_parameters))
     p_physical = p[: len(variables)]
+    hub_value = {v.name: p[len(variables) + i] for i, v in enumerate(hub_parameters)}
+    hub_value.update({key: ca.MX(value) for key, value in hub_fixed.items()})
 
     inputs: list[Variable] = []
     zero = ca.MX(0)
     omega3 = alpha3 = theta = zero
     omega_vec = alpha_vec = accel_vec = None
     if hub.kind == "spinup":
-        theta, omega3, alpha3 = kane_spinup(t, p[len(variables)], p[len(variables) + 1])
+        theta, omega3, alpha3 = kane_spinup(t, hub_value["spinup.Omega_s"], hub_value["spinup.T_s"])
     elif hub.kind == "constant":
-        omega3, theta = p[len(variables)], p[len(variables)] * t
+        omega3 = hub_value["hub.Omega"]
+        theta = omega3 * t
     elif hub.kind == "input":
         inputs = [
             Variable("hub.omega", 0.0, "rad/s", "hub spin rate"),
@@ -680,6 +798,7 @@ def _to_model(spec, beam, hub, name, parameter_list, mech, out_sx, wanted, na, n
             "hub": hub.kind,
             "beam": beam.name,
             "modes": {"inplane": nv, "outofplane": nw, "axial": na},
+            "hub_fixed": hub_fixed,
         },
         stop_time=stop_time,
         output_interval=0.01,
