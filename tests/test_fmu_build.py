@@ -155,8 +155,9 @@ def test_wrapper_compiles_without_warnings(tmp_path: Path) -> None:
         (tmp_path / name).write_text(text)
     for wrapper in ("fmi2_unit.c", "ode_solvers.c"):
         completed = subprocess.run(
-            ["gcc", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-fsyntax-only",
-             f"-I{fmi_headers_dir()}", f"-I{tmp_path}", str(tmp_path / wrapper)],
+            ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c",
+             f"-I{fmi_headers_dir()}", f"-I{tmp_path}", str(tmp_path / wrapper),
+             "-o", str(tmp_path / "wrapper.o")],
             capture_output=True, text=True,
         )  # fmt: skip
         assert completed.returncode == 0, completed.stderr
