@@ -179,6 +179,11 @@ def test_solver_defaults_are_build_options(tmp_path: Path) -> None:
     sources = generate_unit_sources(decay_model(), solver={"solver.method": 2})
     assert 'name="solver.method"' in sources.model_description
     assert "#define UNIT_SOLVER_METHOD_START 2" in sources.files["unit_config.h"]
+    model = decay_model()
+    model.info["solver"] = {"solver.method": 2, "solver.rtol": 1e-8}
+    configured = generate_unit_sources(model, solver={"solver.rtol": 1e-9})
+    assert "#define UNIT_SOLVER_METHOD_START 2" in configured.files["unit_config.h"]
+    assert "#define UNIT_SOLVER_RTOL_START 1e-09" in configured.files["unit_config.h"]
     with pytest.raises(KeyError, match=r"solver\.nope"):
         generate_unit_sources(decay_model(), solver={"solver.nope": 1})
     with pytest.raises(ValueError, match=r"solver\.method"):

@@ -677,6 +677,13 @@ def test_debug_logging_reports_solver_statistics(stiff_fmu: Path) -> None:
     solver_lines = [m for s, c, m in messages if c == "logSolver"]
     assert solver_lines and "steps" in solver_lines[0] and "LU" in solver_lines[0]
     assert not [m for s, c, m in messages if c == "logCalls"]
+    fmu.setDebugLogging(True, [])  # every category
+    fmu.doStep(0.1, 0.1)
+    assert "fmi2DoStep" in [m for s, c, m in messages if c == "logCalls"]
+    fmu.setDebugLogging(False, [])
+    count = len(messages)
+    fmu.doStep(0.2, 0.1)
+    assert len(messages) == count
     fmu.freeInstance()
 
 

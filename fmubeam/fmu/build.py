@@ -121,11 +121,15 @@ def generate_unit_sources(
     model_identifier: str | None = None,
     solver: dict[str, float] | None = None,
 ) -> UnitSources:
-    """Generate a unit's C sources and modelDescription.xml (nothing is compiled)."""
+    """Generate a unit's C sources and modelDescription.xml (nothing is compiled).
+
+    Solver start values come from ``model.info["solver"]`` (a model may say it is stiff),
+    then ``solver``.
+    """
     identifier = model_identifier or model_identifier_for(model.name)
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", identifier):
         raise ValueError(f"model identifier {identifier!r} is not a C identifier")
-    variables = unit_variables(model, solver)
+    variables = unit_variables(model, {**model.info.get("solver", {}), **(solver or {})})
     equations = generate_equations(model, identifier)
     dependencies = model_dependencies(model)
     files = dict(wrapper_sources())
@@ -337,6 +341,7 @@ def build_fmu(
         cache_dir         unit cache (default ``$FMUBEAM_CACHE`` or ``~/.cache/fmubeam/fmus``)
         model_identifier  C name of the unit (default: derived from ``model.name``)
         solver            start values of solver.* parameters, e.g. ``{"solver.method": 2}``
+                          (over those in ``model.info["solver"]``)
         cc                C compiler command (default ``$CC``, then cc, gcc, clang)
         use_cache         False always compiles (still writes atomically)
 
