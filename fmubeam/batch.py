@@ -806,7 +806,7 @@ def sweep(
         bar.close()
         if results is not None:
             results.close()
-    table = [finished[run.key] for run in runs]
+    table = [{c: finished[run.key].get(c, math.nan) for c in columns} for run in runs]
     if output is not None:
         write_parquet(table, Path(output).with_suffix(".parquet"))
     return table
