@@ -1,0 +1,773 @@
+"""Co-simulation of FMI 2.0 Co-Simulation units with FMPy's ``FMU2Slave``.
+
+A :class:`System` names its units (paths of .fmu files), the connections between them and
+start values; it is stored as an SSP file (``SystemStructure.ssd`` with the units in
+``resources/`` and the start values in ``resources/parameters.ssv``) so that other tools,
+``fmpy.ssp`` among them, load the same system.
+
+    system = System("craft", units={"bus": bus_fmu, "beam": beam_fmu},
+                    connections=[Connection("bus", "bus.omega", "beam", "hub.omega"), ...])
+    write_ssp(system, "craft.ssp")
+    result = cosimulate(read_ssp("craft.ssp"), stop_time=20.0, step_size=0.01,
+                        method="iterative")
+    result["bus.bus.omega"]            # "<unit>.<variable>", one row per communication point
+
+The master exchanges values at fixed macro steps. The units hold their inputs constant
+over a step, so the master chooses, for each input, one value that stands for the
+connected output over the step:
+
+- ``method="jacobi"``: every unit steps with values known at the start of the step;
+- ``method="gauss-seidel"``: units step one after the other (``order``) and a unit uses
+  the end-of-step values of units that have already stepped;
+- ``method="iterative"``: a strongly coupled step. The units' states are saved
+  (fmi2GetFMUstate), the step is repeated from them (fmi2SetFMUstate) until the end-of-step
+  values of all connected outputs agree with the values assumed for them, solved by
+  Anderson-accelerated (interface quasi-Newton) iteration.
+
+``extrapolation="constant"`` uses the latest known value of a connected output;
+``"linear"`` uses the mean over the step of the straight line through the two latest
+values (an extrapolation for values not yet known, the interpolation between start and
+end of the step otherwise). Constant coupling is first order in the macro step; linear
+coupling, and the converged iterative step (which always uses the start/end mean), are
+second order.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import fmpy
+import numpy as np
+from fmpy.fmi2 import FMU2Slave
+
+log = logging.getLogger(__name__)
+
+METHODS = ("jacobi", "gauss-seidel", "iterative")
+EXTRAPOLATIONS = ("constant", "linear")
+
+SSD_NAMESPACES = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
+MASTER_ANNOTATION = "org.fmubeam.cosim"
+PARAMETER_FILE = "resources/parameters.ssv"
+
+
+class CoSimulationError(RuntimeError):
+    """A co-simulation could not continue (a unit failed, or values became non-finite)."""
+
+
+# -- the system ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Connection:
+    """Output ``source_variable`` of unit ``source`` feeds ``target_variable`` of ``target``."""
+
+    source: str
+    source_variable: str
+    target: str
+    target_variable: str
+
+
+@dataclass
+class System:
+    """Units, connections between them and start values: what an SSP file holds.
+
+    ``start_values[unit][variable]`` sets parameters, initial states and the values of
+    unconnected inputs. ``step_size``, ``stop_time``, ``method`` and ``extrapolation`` are
+    the master settings stored with the system (run-time arguments override them).
+    """
+
+    name: str
+    units: dict[str, Path]
+    connections: list[Connection]
+    start_values: dict[str, dict[str, float]] = field(default_factory=dict)
+    stop_time: float = 10.0
+    step_size: float = 0.01
+    method: str = "iterative"
+    extrapolation: str = "linear"
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        self.units = {name: Path(path) for name, path in self.units.items()}
+        names = sorted(self.units)
+        for name in names:
+            if not name or "." in name:
+                raise ValueError(f"unit name {name!r} must be non-empty and contain no '.'")
+        # fmpy.ssp matches parameter names by prefix: no unit name may start another's.
+        for a in names:
+            for b in names:
+                if a != b and b.startswith(a):
+                    raise ValueError(f"unit names {a!r} and {b!r}: one is a prefix of the other")
+        targets: set[tuple[str, str]] = set()
+        for connection in self.connections:
+            for unit in (connection.source, connection.target):
+                if unit not in self.units:
+                    raise ValueError(f"connection {connection} names an unknown unit {unit!r}")
+            key = (connection.target, connection.target_variable)
+            if key in targets:
+                raise ValueError(f"input {key[0]}.{key[1]} is connected twice")
+            targets.add(key)
+        for unit in self.start_values:
+            if unit not in self.units:
+                raise ValueError(f"start values given for an unknown unit {unit!r}")
+        _check_method(self.method, self.extrapolation)
+
+
+def _check_method(method: str, extrapolation: str) -> None:
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}")
+    if extrapolation not in EXTRAPOLATIONS:
+        raise ValueError(
+            f"unknown extrapolation {extrapolation!r}; allowed: {', '.join(EXTRAPOLATIONS)}"
+        )
+
+
+# -- SSP files -----------------------------------------------------------------------------
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{SSD_NAMESPACES[prefix]}}}{tag}"
+
+
+def _connectors(system: System) -> dict[str, list[tuple[str, str]]]:
+    """Per unit, the (variable, kind) of every connected variable, in a stable order."""
+    found: dict[str, dict[str, str]] = {name: {} for name in system.units}
+    for c in system.connections:
+        found[c.source][c.source_variable] = "output"
+        found[c.target][c.target_variable] = "input"
+    return {unit: sorted(variables.items()) for unit, variables in found.items()}
+
+
+def write_ssp(system: System, path: str | os.PathLike) -> Path:
+    """Write ``system`` as an SSP 1.0 file: SystemStructure.ssd, units and parameter set.
+
+    Only connected variables appear as connectors (fmpy.ssp sets every listed input from
+    a connection); start values, including those of unconnected inputs, are in
+    ``resources/parameters.ssv``, bound to the system with names ``<unit>.<variable>``.
+    """
+    for prefix, uri in SSD_NAMESPACES.items():
+        ET.register_namespace(prefix, uri)
+    root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=system.name)
+    if system.description:
+        root.set("description", system.description)
+    ssd_system = ET.SubElement(root, _q("ssd", "System"), name=system.name)
+    elements = ET.SubElement(ssd_system, _q("ssd", "Elements"))
+    resources: dict[str, Path] = {}
+    for unit, fmu_path in system.units.items():
+        resource = f"resources/{unit}.fmu"
+        resources[resource] = fmu_path
+        component = ET.SubElement(
+            elements,
+            _q("ssd", "Component"),
+            name=unit,
+            type="application/x-fmu-sharedlibrary",
+            source=resource,
+        )
+        connectors = _connectors(system)[unit]
+        if connectors:
+            holder = ET.SubElement(component, _q("ssd", "Connectors"))
+            for variable, kind in connectors:
+                connector = ET.SubElement(holder, _q("ssd", "Connector"), name=variable, kind=kind)
+                ET.SubElement(connector, _q("ssc", "Real"))
+    if system.connections:
+        holder = ET.SubElement(ssd_system, _q("ssd", "Connections"))
+        for c in system.connections:
+            ET.SubElement(
+                holder,
+                _q("ssd", "Connection"),
+                startElement=c.source,
+                startConnector=c.source_variable,
+                endElement=c.target,
+                endConnector=c.target_variable,
+            )
+    # ParameterBindings belong before Elements in the schema's sequence.
+    bindings = ET.Element(_q("ssd", "ParameterBindings"))
+    ET.SubElement(bindings, _q("ssd", "ParameterBinding"), source=PARAMETER_FILE)
+    ssd_system.insert(0, bindings)
+    experiment = ET.SubElement(
+        root, _q("ssd", "DefaultExperiment"), startTime="0", stopTime=repr(system.stop_time)
+    )
+    annotations = ET.SubElement(experiment, _q("ssd", "Annotations"))
+    annotation = ET.SubElement(annotations, _q("ssc", "Annotation"), type=MASTER_ANNOTATION)
+    ET.SubElement(
+        annotation,
+        "{urn:fmubeam:cosim}Master",
+        stepSize=repr(system.step_size),
+        method=system.method,
+        extrapolation=system.extrapolation,
+    )
+    ET.register_namespace("fmubeam", "urn:fmubeam:cosim")
+
+    parameter_set = ET.Element(_q("ssv", "ParameterSet"), version="1.0", name="start values")
+    parameters = ET.SubElement(parameter_set, _q("ssv", "Parameters"))
+    for unit, values in system.start_values.items():
+        for variable, value in values.items():
+            parameter = ET.SubElement(parameters, _q("ssv", "Parameter"), name=f"{unit}.{variable}")
+            ET.SubElement(parameter, _q("ssv", "Real"), value=repr(float(value)))
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=".ssp-", dir=path.parent)
+    os.close(handle)
+    try:
+        with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr(
+                "SystemStructure.ssd", ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+            )
+            archive.writestr(
+                PARAMETER_FILE, ET.tostring(parameter_set, encoding="UTF-8", xml_declaration=True)
+            )
+            for resource, fmu_path in resources.items():
+                archive.write(fmu_path, resource)
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(temporary)
+        raise
+    return path
+
+
+def read_ssp(path: str | os.PathLike, unpack_dir: str | os.PathLike | None = None) -> System:
+    """Read an SSP file written by :func:`write_ssp` (or a plain SSP 1.0 of FMUs).
+
+    The units are unpacked into ``unpack_dir`` (default: a new temporary folder).
+    """
+    path = Path(path)
+    folder = Path(unpack_dir) if unpack_dir is not None else Path(tempfile.mkdtemp(prefix="ssp-"))
+    with zipfile.ZipFile(path) as archive:
+        root = ET.fromstring(archive.read("SystemStructure.ssd"))
+        ssd_system = root.find("ssd:System", SSD_NAMESPACES)
+        if ssd_system is None:
+            raise ValueError(f"{path}: SystemStructure.ssd has no System")
+        units: dict[str, Path] = {}
+        start_values: dict[str, dict[str, float]] = {}
+        for component in ssd_system.findall("ssd:Elements/ssd:Component", SSD_NAMESPACES):
+            name = component.get("name")
+            source = component.get("source")
+            target = folder / source
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(archive.read(source))
+            units[name] = target
+        parameter_files = [
+            binding.get("source")
+            for element in [
+                ssd_system,
+                *ssd_system.findall("ssd:Elements/ssd:Component", SSD_NAMESPACES),
+            ]
+            for binding in element.findall(
+                "ssd:ParameterBindings/ssd:ParameterBinding", SSD_NAMESPACES
+            )
+            if binding.get("source")
+        ]
+        for parameter_file in parameter_files:
+            parameter_set = ET.fromstring(archive.read(parameter_file))
+            for parameter in parameter_set.findall("ssv:Parameters/ssv:Parameter", SSD_NAMESPACES):
+                real = parameter.find("ssv:Real", SSD_NAMESPACES)
+                if real is None:
+                    continue
+                unit, _, variable = parameter.get("name").partition(".")
+                start_values.setdefault(unit, {})[variable] = float(real.get("value"))
+    connections = [
+        Connection(
+            c.get("startElement"),
+            c.get("startConnector"),
+            c.get("endElement"),
+            c.get("endConnector"),
+        )
+        for c in ssd_system.findall("ssd:Connections/ssd:Connection", SSD_NAMESPACES)
+    ]
+    settings: dict[str, object] = {}
+    experiment = root.find("ssd:DefaultExperiment", SSD_NAMESPACES)
+    if experiment is not None:
+        if experiment.get("stopTime") is not None:
+            settings["stop_time"] = float(experiment.get("stopTime"))
+        master = experiment.find(
+            f"ssd:Annotations/ssc:Annotation[@type='{MASTER_ANNOTATION}']/"
+            "{urn:fmubeam:cosim}Master",
+            SSD_NAMESPACES,
+        )
+        if master is not None:
+            settings["step_size"] = float(master.get("stepSize"))
+            settings["method"] = master.get("method")
+            settings["extrapolation"] = master.get("extrapolation")
+    return System(
+        name=root.get("name"),
+        units=units,
+        connections=connections,
+        start_values=start_values,
+        description=root.get("description", ""),
+        **settings,
+    )
+
+
+def fmpy_parameter_set(ssp_path: str | os.PathLike):
+    """The parameter set of an SSP file as ``fmpy.ssp.simulate_ssp(parameter_set=...)`` wants.
+
+    fmpy.ssp ignores ParameterBindings in the .ssd, so they have to be passed explicitly.
+    """
+    from fmpy.ssp.ssd import read_ssv
+
+    return read_ssv(str(ssp_path), resource=PARAMETER_FILE)
+
+
+# -- one running unit ----------------------------------------------------------------------
+
+
+class RunningUnit:
+    """One extracted, instantiated and initialised Co-Simulation unit."""
+
+    def __init__(
+        self, name: str, fmu_path: Path, start_values: dict[str, float], start_time: float
+    ) -> None:
+        self.name = name
+        self.unzip_dir = Path(fmpy.extract(str(fmu_path)))
+        try:
+            self.model_description = fmpy.read_model_description(str(self.unzip_dir))
+            interface = self.model_description.coSimulation
+            if interface is None:
+                raise ValueError(f"unit {name!r} ({fmu_path}) does not support Co-Simulation")
+            if not interface.canGetAndSetFMUstate:
+                log.info("unit %s cannot get and set its state: no iterative coupling", name)
+            self.can_roll_back = bool(interface.canGetAndSetFMUstate)
+            self.variables = {v.name: v for v in self.model_description.modelVariables}
+            self.instance = FMU2Slave(
+                guid=self.model_description.guid,
+                unzipDirectory=str(self.unzip_dir),
+                modelIdentifier=interface.modelIdentifier,
+                instanceName=name,
+            )
+            self.instance.instantiate()
+            self.instance.setupExperiment(startTime=start_time)
+            for variable, value in start_values.items():
+                self.set([variable], [value])
+            self.instance.enterInitializationMode()
+            self.instance.exitInitializationMode()
+        except BaseException:
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+            raise
+
+    def reference(self, variable: str) -> int:
+        try:
+            return self.variables[variable].valueReference
+        except KeyError:
+            raise KeyError(f"unit {self.name!r} has no variable {variable!r}") from None
+
+    def nominal(self, variable: str) -> float:
+        value = self.variables[variable].nominal
+        return abs(float(value)) if value not in (None, "") else 1.0
+
+    @property
+    def output_names(self) -> list[str]:
+        return [v.name for v in self.model_description.modelVariables if v.causality == "output"]
+
+    def set(self, variables: Sequence[str], values: Iterable[float]) -> None:
+        values = [float(v) for v in values]
+        integers = [self.variables[n].type in ("Integer", "Enumeration") for n in variables]
+        reals = [
+            (self.reference(n), v)
+            for n, v, i in zip(variables, values, integers, strict=True)
+            if not i
+        ]
+        ints = [
+            (self.reference(n), int(v))
+            for n, v, i in zip(variables, values, integers, strict=True)
+            if i
+        ]
+        if reals:
+            self.instance.setReal([r for r, _ in reals], [v for _, v in reals])
+        if ints:
+            self.instance.setInteger([r for r, _ in ints], [v for _, v in ints])
+
+    def get(self, variables: Sequence[str]) -> np.ndarray:
+        if not variables:
+            return np.zeros(0)
+        return np.array(self.instance.getReal([self.reference(n) for n in variables]))
+
+    def close(self) -> None:
+        instance = getattr(self, "instance", None)
+        if instance is not None:
+            with contextlib.suppress(Exception):
+                instance.terminate()
+            with contextlib.suppress(Exception):
+                instance.freeInstance()
+            self.instance = None
+        shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+
+# -- the master ----------------------------------------------------------------------------
+
+
+@dataclass
+class CoSimulationStatistics:
+    """What a run cost: macro steps, unit steps (including repeated ones), iterations."""
+
+    macro_steps: int = 0
+    unit_steps: int = 0
+    iterations: int = 0
+    unconverged_steps: int = 0
+    largest_residual: float = 0.0
+
+
+class AndersonSolver:
+    """Solve Y = G(Y) by Anderson acceleration (interface quasi-Newton, least squares).
+
+    Keeps the differences of residuals and of G values of earlier iterations; the next
+    iterate is the combination of G values that minimises the linearised residual. It
+    converges where plain fixed-point iteration diverges (strong coupling, a large
+    appendage-to-bus inertia ratio) and solves a linear coupling in at most dim+1 steps.
+    """
+
+    def __init__(self, first_relaxation: float = 1.0, history: int = 10) -> None:
+        self.first_relaxation = first_relaxation
+        self.history = history
+        self._residuals: list[np.ndarray] = []
+        self._values: list[np.ndarray] = []
+
+    def next(self, guess: np.ndarray, mapped: np.ndarray) -> np.ndarray:
+        residual = mapped - guess
+        self._residuals.append(residual)
+        self._values.append(mapped)
+        if len(self._residuals) == 1:
+            return guess + self.first_relaxation * residual
+        start = max(0, len(self._residuals) - 1 - self.history)
+        residual_differences = np.column_stack(
+            [
+                self._residuals[i + 1] - self._residuals[i]
+                for i in range(start, len(self._residuals) - 1)
+            ]
+        )
+        value_differences = np.column_stack(
+            [self._values[i + 1] - self._values[i] for i in range(start, len(self._values) - 1)]
+        )
+        weights, *_ = np.linalg.lstsq(residual_differences, residual, rcond=None)
+        return mapped - value_differences @ weights
+
+
+class CoSimulation:
+    """Instantiates the units of a :class:`System` and steps them together.
+
+    Use as a context manager, or call :meth:`close`; :meth:`run` may be called once.
+    """
+
+    def __init__(
+        self,
+        system: System,
+        *,
+        start_time: float = 0.0,
+        start_values: dict[str, dict[str, float]] | None = None,
+    ) -> None:
+        self.system = system
+        self.start_time = start_time
+        values = {unit: dict(v) for unit, v in system.start_values.items()}
+        for unit, overrides in (start_values or {}).items():
+            if unit not in system.units:
+                raise KeyError(f"start values given for an unknown unit {unit!r}")
+            values.setdefault(unit, {}).update(overrides)
+        self.units: dict[str, RunningUnit] = {}
+        try:
+            for name, path in system.units.items():
+                self.units[name] = RunningUnit(name, path, values.get(name, {}), start_time)
+        except BaseException:
+            self.close()
+            raise
+        # The coupling vector: every distinct connected output, in a fixed order.
+        self.sources: list[tuple[str, str]] = []
+        for c in system.connections:
+            if (c.source, c.source_variable) not in self.sources:
+                self.sources.append((c.source, c.source_variable))
+        self._source_index = {key: i for i, key in enumerate(self.sources)}
+        self.scale = np.array([self.units[u].nominal(v) for u, v in self.sources])
+        self.statistics = CoSimulationStatistics()
+
+    # -- coupling values -------------------------------------------------------------
+    def read_sources(
+        self, units: Iterable[str] | None = None, into: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Current values of the connected outputs (of ``units`` only, into ``into``)."""
+        values = np.zeros(len(self.sources)) if into is None else into
+        wanted = set(self.units) if units is None else set(units)
+        for unit in wanted:
+            indices = [i for i, (u, _) in enumerate(self.sources) if u == unit]
+            if indices:
+                values[indices] = self.units[unit].get([self.sources[i][1] for i in indices])
+        return values
+
+    def apply_inputs(self, values: np.ndarray, units: Iterable[str] | None = None) -> None:
+        """Set the connected inputs (of ``units``) from coupling values ``values``."""
+        wanted = set(self.units) if units is None else set(units)
+        per_unit: dict[str, tuple[list[str], list[float]]] = {}
+        for c in self.system.connections:
+            if c.target in wanted:
+                names, numbers = per_unit.setdefault(c.target, ([], []))
+                names.append(c.target_variable)
+                numbers.append(values[self._source_index[(c.source, c.source_variable)]])
+        for unit, (names, numbers) in per_unit.items():
+            self.units[unit].set(names, numbers)
+
+    def _converged(self, residual: np.ndarray, values: np.ndarray, tolerance: float) -> float:
+        """Largest residual relative to |value| + nominal (≤ tolerance means converged)."""
+        if residual.size == 0:
+            return 0.0
+        return float(np.max(np.abs(residual) / (np.abs(values) + self.scale)))
+
+    def solve_loops(
+        self, guess: np.ndarray | None = None, tolerance: float = 1e-12, max_iterations: int = 50
+    ) -> np.ndarray:
+        """Consistent coupling values at the current communication point.
+
+        Outputs with direct feedthrough depend on inputs at the same instant (the bus's
+        α on the appendage moments, the beam's root moment on α): an algebraic loop,
+        solved here by setting inputs and reading outputs, no unit stepping.
+        """
+        solver = AndersonSolver()
+        guess = self.read_sources() if guess is None else guess
+        for _ in range(max_iterations):
+            self.apply_inputs(guess)
+            mapped = self.read_sources()
+            if self._converged(mapped - guess, mapped, tolerance) <= tolerance:
+                return mapped
+            guess = solver.next(guess, mapped)
+        log.warning("algebraic loop did not converge in %d iterations", max_iterations)
+        return mapped
+
+    # -- stepping --------------------------------------------------------------------
+    def _do_step(self, unit: str, time: float, step: float) -> None:
+        self.statistics.unit_steps += 1
+        try:
+            self.units[unit].instance.doStep(
+                currentCommunicationPoint=time, communicationStepSize=step
+            )
+        except Exception as error:
+            raise CoSimulationError(
+                f"unit {unit!r} failed to step at t = {time:g}: {error}"
+            ) from error
+
+    def run(
+        self,
+        stop_time: float | None = None,
+        step_size: float | None = None,
+        method: str | None = None,
+        extrapolation: str | None = None,
+        *,
+        order: Sequence[str] | None = None,
+        tolerance: float = 1e-10,
+        max_iterations: int = 30,
+        consistent_outputs: bool = False,
+        record: dict[str, Sequence[str]] | None = None,
+    ) -> np.ndarray:
+        """Step the system to ``stop_time``; returns the recorded values per macro step.
+
+        ``consistent_outputs=True`` solves the algebraic loops of direct feedthrough at
+        every communication point of the Jacobi and Gauss-Seidel methods (no step is
+        repeated); without it, outputs read after a step still reflect that step's inputs,
+        the classical explicit scheme, which is first order whatever the extrapolation.
+
+        ``record[unit]`` lists the variables to record (default: every output of every
+        unit). The result is a structured array with ``time`` and ``"<unit>.<variable>"``
+        fields, plus ``iterations`` (coupling iterations of each step, 1 without iterating).
+        """
+        system = self.system
+        stop_time = system.stop_time if stop_time is None else stop_time
+        step_size = system.step_size if step_size is None else step_size
+        method = method or system.method
+        extrapolation = extrapolation or system.extrapolation
+        _check_method(method, extrapolation)
+        if not (step_size > 0 and math.isfinite(step_size)):
+            raise ValueError(f"step_size must be > 0, got {step_size!r}")
+        order = list(order) if order is not None else list(self.units)
+        if sorted(order) != sorted(self.units):
+            raise ValueError(f"order must list every unit once: {', '.join(self.units)}")
+        if method == "iterative":
+            stuck = [u.name for u in self.units.values() if not u.can_roll_back]
+            if stuck:
+                raise ValueError(f"iterative coupling needs state rollback; {stuck} cannot")
+        record = record or {name: unit.output_names for name, unit in self.units.items()}
+        columns = [(unit, variable) for unit, variables in record.items() for variable in variables]
+        for unit, variable in columns:
+            self.units[unit].reference(variable)
+
+        steps = max(1, round((stop_time - self.start_time) / step_size))
+        if abs(steps * step_size - (stop_time - self.start_time)) > 1e-9 * max(1.0, stop_time):
+            raise ValueError(f"stop time {stop_time} is not a whole number of steps {step_size}")
+        rows = np.zeros((steps + 1, len(columns)))
+        iterations = np.zeros(steps + 1, dtype=int)
+
+        def record_row(index: int) -> None:
+            position = 0
+            for unit, variables in record.items():
+                count = len(variables)
+                rows[index, position : position + count] = self.units[unit].get(list(variables))
+                position += count
+
+        current = self.solve_loops()
+        previous = current.copy()
+        record_row(0)
+        time = self.start_time
+        for n in range(steps):
+            if method == "iterative":
+                end, iterations[n + 1] = self._iterative_step(
+                    time, step_size, current, previous, extrapolation, tolerance, max_iterations
+                )
+                current, previous = end, current
+            else:
+                current, previous = (
+                    self._explicit_step(
+                        time,
+                        step_size,
+                        current,
+                        previous,
+                        extrapolation,
+                        order,
+                        method == "gauss-seidel",
+                    ),
+                    current,
+                )
+                if consistent_outputs:
+                    current = self.solve_loops(current)
+                iterations[n + 1] = 1
+            time = self.start_time + (n + 1) * step_size
+            self.statistics.macro_steps += 1
+            record_row(n + 1)
+            if not np.all(np.isfinite(current)):
+                raise CoSimulationError(f"coupling values became non-finite at t = {time:g}")
+
+        dtype = [("time", float)] + [(f"{u}.{v}", float) for u, v in columns]
+        dtype.append(("iterations", int))
+        result = np.zeros(steps + 1, dtype=dtype)
+        result["time"] = self.start_time + step_size * np.arange(steps + 1)
+        for i, (unit, variable) in enumerate(columns):
+            result[f"{unit}.{variable}"] = rows[:, i]
+        result["iterations"] = iterations
+        return result
+
+    def _explicit_step(
+        self,
+        time: float,
+        step: float,
+        current: np.ndarray,
+        previous: np.ndarray,
+        extrapolation: str,
+        order: list[str],
+        sequential: bool,
+    ) -> np.ndarray:
+        """One Jacobi or Gauss-Seidel macro step; returns the coupling values at its end.
+
+        A unit's outputs at the end of the step are read after setting its inputs to the
+        best estimate of their end-of-step values (what feedthrough outputs need).
+        """
+        linear = extrapolation == "linear"
+        end_estimate = 2 * current - previous if linear else current.copy()
+        new = current.copy()
+        stepped: set[str] = set()
+        for unit in order:
+            over_step = 0.5 * (current + end_estimate) if linear else end_estimate.copy()
+            at_end = end_estimate.copy()
+            if sequential:
+                for i, (source, _) in enumerate(self.sources):
+                    if source in stepped:
+                        over_step[i] = 0.5 * (current[i] + new[i]) if linear else new[i]
+                        at_end[i] = new[i]
+            self.apply_inputs(over_step, [unit])
+            self._do_step(unit, time, step)
+            self.apply_inputs(at_end, [unit])
+            self.read_sources([unit], into=new)
+            stepped.add(unit)
+        return new
+
+    def _iterative_step(
+        self,
+        time: float,
+        step: float,
+        current: np.ndarray,
+        previous: np.ndarray,
+        extrapolation: str,
+        tolerance: float,
+        max_iterations: int,
+    ) -> tuple[np.ndarray, int]:
+        """One strongly coupled macro step with state rollback: end values, iterations."""
+        guess = 2 * current - previous if extrapolation == "linear" else current.copy()
+        saved = {name: unit.instance.getFMUstate() for name, unit in self.units.items()}
+        solver = AndersonSolver()
+        try:
+            for iteration in range(1, max_iterations + 1):
+                if iteration > 1:
+                    for name, unit in self.units.items():
+                        unit.instance.setFMUstate(saved[name])
+                self.apply_inputs(0.5 * (current + guess))
+                for name in self.units:
+                    self._do_step(name, time, step)
+                # End-of-step outputs with the end-of-step inputs (direct feedthrough).
+                self.apply_inputs(guess)
+                mapped = self.read_sources()
+                residual = self._converged(mapped - guess, mapped, tolerance)
+                self.statistics.iterations += 1
+                if residual <= tolerance:
+                    break
+                guess = solver.next(guess, mapped)
+            else:
+                self.statistics.unconverged_steps += 1
+                self.statistics.largest_residual = max(self.statistics.largest_residual, residual)
+        finally:
+            for name, unit in self.units.items():
+                unit.instance.freeFMUstate(saved[name])
+        return mapped, iteration
+
+    # -- lifetime --------------------------------------------------------------------
+    def close(self) -> None:
+        """Free every unit and delete the extracted files."""
+        for unit in self.units.values():
+            unit.close()
+        self.units = {}
+
+    def __enter__(self) -> CoSimulation:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+def cosimulate(
+    system: System | str | os.PathLike,
+    stop_time: float | None = None,
+    step_size: float | None = None,
+    method: str | None = None,
+    extrapolation: str | None = None,
+    *,
+    start_values: dict[str, dict[str, float]] | None = None,
+    record: dict[str, Sequence[str]] | None = None,
+    order: Sequence[str] | None = None,
+    tolerance: float = 1e-10,
+    max_iterations: int = 30,
+    consistent_outputs: bool = False,
+) -> np.ndarray:
+    """Co-simulate a :class:`System` (or an .ssp file) and return the recorded result.
+
+    See :meth:`CoSimulation.run` for the arguments and the result.
+    """
+    if not isinstance(system, System):
+        system = read_ssp(system)
+    with CoSimulation(system, start_values=start_values) as master:
+        return master.run(
+            stop_time,
+            step_size,
+            method,
+            extrapolation,
+            order=order,
+            tolerance=tolerance,
+            max_iterations=max_iterations,
+            consistent_outputs=consistent_outputs,
+            record=record,
+        )

@@ -1,0 +1,172 @@
+"""Co-simulation master: a bus and flexible appendages against the monolithic free-hub unit.
+
+The reference is the beam on a free hub of the bus's inertia, one unit integrated with
+tight tolerances; the co-simulated system is the bus unit and the same beam with the hub
+motion as input. Both see the same constant external torque, so the difference is the
+coupling error alone.
+"""
+
+from __future__ import annotations
+
+import os
+import zipfile
+
+import fmpy.ssp.simulation
+import fmpy.ssp.ssd
+import numpy as np
+import pytest
+
+from fmubeam import spacecraft
+from fmubeam.cosim import (
+    Connection,
+    CoSimulation,
+    System,
+    cosimulate,
+    fmpy_parameter_set,
+    read_ssp,
+    write_ssp,
+)
+from fmubeam.simulate import simulate
+
+TORQUE = 50.0
+STOP_TIME = 2.0
+REFERENCE_INTERVAL = 0.0005
+COMPARE_EVERY = 0.04  # compare on the points every macro step of the study visits
+
+
+@pytest.fixture(scope="module")
+def units(fmu_cache_dir) -> dict:
+    cache = os.environ.get("FMUBEAM_CACHE") or fmu_cache_dir
+    return spacecraft.build_units(appendages=1, cache_dir=cache)
+
+
+@pytest.fixture(scope="module")
+def monolithic(units) -> np.ndarray:
+    return simulate(
+        units["monolithic"],
+        start_values={"hub.torque": TORQUE},
+        stop_time=STOP_TIME,
+        output_interval=REFERENCE_INTERVAL,
+    )
+
+
+def coupling_error(result: np.ndarray, reference: np.ndarray, step: float) -> float:
+    """Largest bus-rate difference on the common comparison points."""
+    times = np.arange(0.0, STOP_TIME + 1e-9, COMPARE_EVERY)
+    ours = result["bus.bus.omega"][np.round(times / step).astype(int)]
+    theirs = reference["hub.omega"][np.round(times / REFERENCE_INTERVAL).astype(int)]
+    return float(np.max(np.abs(ours - theirs)))
+
+
+def spinup(units, step: float, **options) -> np.ndarray:
+    system = spacecraft.spinup_system(units, TORQUE, STOP_TIME, step)
+    record = {"bus": ["bus.omega", "bus.H"], "appendage_a": ["tip.v", "H"]}
+    return cosimulate(system, step_size=step, record=record, **options)
+
+
+@pytest.mark.parametrize(
+    ("method", "extrapolation", "expected_order"),
+    [
+        ("jacobi", "constant", 1),
+        ("gauss-seidel", "constant", 1),
+        ("jacobi", "linear", 2),
+        ("gauss-seidel", "linear", 2),
+        ("iterative", "constant", 2),
+    ],
+)
+def test_error_falls_at_the_order_of_the_method(
+    units, monolithic, method, extrapolation, expected_order
+):
+    steps = (0.02, 0.01, 0.005)
+    errors = [
+        coupling_error(spinup(units, h, method=method, extrapolation=extrapolation), monolithic, h)
+        for h in steps
+    ]
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(np.abs(orders - expected_order) < 0.2), (errors, orders)
+
+
+def test_iterative_coupling_reaches_the_monolithic_answer(units, monolithic):
+    step = 0.0025
+    iterative = spinup(units, step, method="iterative")
+    jacobi = spinup(units, step, method="jacobi", extrapolation="constant")
+    assert coupling_error(iterative, monolithic, step) < 1e-6
+    assert coupling_error(jacobi, monolithic, step) > 1e-4
+    assert iterative["iterations"][1:].max() < 10
+
+
+def test_angular_momentum_is_conserved_within_the_coupling_error(units):
+    """No external torque, a bent appendage released on a spinning bus."""
+    system = spacecraft.spinup_system(units, torque=0.0, stop_time=STOP_TIME)
+    start = {"bus": {"bus.omega": 1.0}, "appendage_a": {"q.v[1]": 0.1}}
+    drifts = {}
+    for method, step in (("jacobi", 0.01), ("jacobi", 0.005), ("iterative", 0.01)):
+        result = cosimulate(
+            system,
+            step_size=step,
+            method=method,
+            extrapolation="constant",
+            start_values=start,
+            record={"bus": ["bus.H"], "appendage_a": ["H"]},
+        )
+        total = result["bus.bus.H"] + result["appendage_a.H"]
+        drifts[(method, step)] = float(np.max(np.abs(total - total[0])) / abs(total[0]))
+    # Jacobi: first-order drift; the converged trapezoidal exchange: far smaller.
+    assert drifts[("jacobi", 0.01)] < 1e-2
+    assert 1.6 < drifts[("jacobi", 0.01)] / drifts[("jacobi", 0.005)] < 2.4
+    assert drifts[("iterative", 0.01)] < 1e-5
+    assert drifts[("iterative", 0.01)] < 0.01 * drifts[("jacobi", 0.01)]
+
+
+def test_ssp_round_trip_and_fmpy_reads_and_simulates_it(units, tmp_path, monolithic):
+    system = spacecraft.spinup_system(units, TORQUE, STOP_TIME, 0.01)
+    path = write_ssp(system, tmp_path / "spinup.ssp")
+    with zipfile.ZipFile(path) as archive:
+        names = set(archive.namelist())
+    assert {"SystemStructure.ssd", "resources/parameters.ssv", "resources/bus.fmu"} <= names
+
+    loaded = read_ssp(path, tmp_path / "unpacked")
+    assert loaded.connections == system.connections
+    assert loaded.start_values == system.start_values
+    assert (loaded.step_size, loaded.method, loaded.extrapolation) == (0.01, "iterative", "linear")
+
+    ssd = fmpy.ssp.ssd.read_ssd(str(path))  # validates against the SSP schema
+    assert sorted(c.name for c in ssd.system.elements) == ["appendage_a", "bus"]
+    assert len(ssd.system.connections) == 3
+    result = fmpy.ssp.simulation.simulate_ssp(
+        str(path), stop_time=STOP_TIME, step_size=0.005, parameter_set=fmpy_parameter_set(path)
+    )
+    # fmpy's master is a Jacobi one labelling each row with the start of its step.
+    row = int(np.argmin(np.abs(result["time"] - 1.5)))
+    expected = np.interp(result["time"][row] + 0.005, monolithic["time"], monolithic["hub.omega"])
+    assert result["bus.bus.omega"][row] == pytest.approx(expected, abs=2e-3)
+    assert result["bus.bus.omega"][row] > 0.09
+
+
+def test_system_checks_names_and_connections(units):
+    with pytest.raises(ValueError, match="prefix"):
+        System("s", {"beam": units["bus"], "beam2": units["bus"]}, [])
+    with pytest.raises(ValueError, match="unknown unit"):
+        System("s", {"bus": units["bus"]}, [Connection("bus", "bus.omega", "beam", "hub.omega")])
+    with pytest.raises(ValueError, match="connected twice"):
+        System(
+            "s",
+            {"a": units["bus"], "b": units["appendage"]},
+            [
+                Connection("a", "bus.omega", "b", "hub.omega"),
+                Connection("a", "bus.alpha", "b", "hub.omega"),
+            ],
+        )
+    with pytest.raises(ValueError, match="unknown method"):
+        System("s", {"bus": units["bus"]}, [], method="newton")
+
+
+def test_statistics_count_repeated_steps(units):
+    system = spacecraft.spinup_system(units, TORQUE, 0.1, 0.01)
+    with CoSimulation(system) as master:
+        result = master.run(method="iterative")
+        statistics = master.statistics
+    assert statistics.macro_steps == 10
+    assert statistics.iterations == int(result["iterations"][1:].sum())
+    assert statistics.unit_steps == 2 * statistics.iterations
+    assert statistics.unconverged_steps == 0
