@@ -273,7 +273,7 @@ def test_model_description(oscillator_fmu: Path, clock_fmu: Path) -> None:
 
     assert dependencies(description.outputs, "energy") == ["mass.v", "mass.x"]
     assert dependencies(description.outputs, "x_plus_force") == ["force", "mass.x"]
-    assert dependencies(description.outputs, "mass.x") == ["mass.x"]
+    assert dependencies(description.outputs, "mass.x") == []
     assert dependencies(description.derivatives, "der(mass.x)") == ["mass.v"]
     assert dependencies(description.derivatives, "der(mass.v)") == ["force", "mass.v", "mass.x"]
     assert dependencies(description.initialUnknowns, "energy") == ["k", "mass.v", "mass.x"]

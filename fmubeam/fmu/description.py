@@ -99,8 +99,9 @@ def _model_structure(variables: list[UnitVariable], dependencies: ModelDependenc
 
     outputs = ET.SubElement(structure, "Outputs")
     for state in by_kind["state"]:
-        index = str(state.model_variables_index)
-        ET.SubElement(outputs, "Unknown", index=index, dependencies=index)
+        # a state is itself a known: its output depends on no other known (as in the
+        # Reference FMUs)
+        ET.SubElement(outputs, "Unknown", index=str(state.model_variables_index), dependencies="")
     for output in by_kind["output"]:
         ET.SubElement(
             outputs,
