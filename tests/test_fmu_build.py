@@ -149,6 +149,18 @@ def test_shipped_sources_rebuild_the_unit(decay_fmu: Path, tmp_path: Path) -> No
     np.testing.assert_allclose(result["x"], np.exp(-0.5 * result["time"]), atol=1e-6)
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
+def test_fmpy_rebuilds_the_unit_from_its_sources(decay_fmu: Path, tmp_path: Path) -> None:
+    from fmpy.build import build_platform_binary
+
+    directory = Path(fmpy.extract(str(decay_fmu), unzipdir=str(tmp_path / "unit")))
+    (directory / "binaries" / "linux64" / "decay.so").unlink()
+    build_platform_binary(directory, cmake_options={"CMAKE_C_STANDARD_LIBRARIES": "-lm"})
+    result = simulate(directory, stop_time=1.0)
+    np.testing.assert_allclose(result["x"], np.exp(-0.5 * result["time"]), atol=1e-6)
+
+
 def test_wrapper_compiles_without_warnings(tmp_path: Path) -> None:
     sources = generate_unit_sources(decay_model())
     for name, text in sources.files.items():
