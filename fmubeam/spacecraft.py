@@ -337,8 +337,8 @@ def wheel_model(
     """Reaction wheel on the bus axis; state: absolute wheel rate Ω_w (inertial).
 
     Motor torque τ_m = smooth clip of the command into [−τ_max·g₋, τ_max·g₊], where
-    g± = ½(1 + tanh((s_max ∓ s)/s_band)) fades the torque that would drive the wheel
-    speed s = Ω_w − ω_bus past ±s_max (s_band = 2 % of s_max). Friction
+    g± = ½(1 + tanh((s_max − 3b ∓ s)/b)), b = 1 % of s_max, fades the torque that would
+    drive the wheel speed s = Ω_w − ω_bus past ±s_max (g = 0.25 % at the limit). Friction
     f = c·s + τ_c·tanh(s/s_c). J_w Ω̇_w = τ_m − f and the bus feels −(τ_m − f), so
     J_bus ω + J_w Ω_w is conserved exactly.
     """
@@ -349,9 +349,10 @@ def wheel_model(
     command, bus_omega = u[0], u[1]
     wheel_J, torque_max, speed_max, c_viscous, tau_coulomb, speed_coulomb = (p[i] for i in range(6))
     speed = x[0] - bus_omega
-    band = 0.02 * speed_max
-    upper = torque_max * 0.5 * (1 + ca.tanh((speed_max - speed) / band))
-    lower = -torque_max * 0.5 * (1 + ca.tanh((speed_max + speed) / band))
+    band = 0.01 * speed_max
+    fade_start = speed_max - 3 * band
+    upper = torque_max * 0.5 * (1 + ca.tanh((fade_start - speed) / band))
+    lower = -torque_max * 0.5 * (1 + ca.tanh((fade_start + speed) / band))
     motor = smooth_clip(command, lower, upper)
     friction = c_viscous * speed + tau_coulomb * ca.tanh(speed / speed_coulomb)
     net = motor - friction
