@@ -434,6 +434,7 @@ def test_implicit_solver_is_stable_where_rk4_diverges(stiff_fmu: Path) -> None:
     radau.freeInstance()
 
     rk4, messages = unit.started(values={"solver.method": 0, "solver.substeps": 1})
+    start = rk4.getFMUState()
     t = 0.0
     with pytest.raises(FMICallException) as caught:
         for _ in range(1000):
@@ -445,6 +446,11 @@ def test_implicit_solver_is_stable_where_rk4_diverges(stiff_fmu: Path) -> None:
     assert rk4.getRealStatus(fmpy.fmi2.fmi2LastSuccessfulTime) == pytest.approx(t)
     values = unit.get(rk4, "a", "b", "sum", "time")
     assert all(math.isfinite(v) for v in values) and values[3] == pytest.approx(t)
+    # a master recovers: restore a saved state, switch to the implicit solver, go on
+    rk4.setFMUState(start)
+    unit.set(rk4, {"solver.method": 2})
+    states = run_steps(unit, rk4, 0.0, h, 10, ["a", "b"])
+    np.testing.assert_allclose(states, expected[:10], atol=1e-6)
     rk4.freeInstance()
 
 
