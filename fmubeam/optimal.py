@@ -192,6 +192,8 @@ class ResidualMeasure:
     stiffness: np.ndarray
     measure: str
     n_positions: int  # hub angle included
+    Omega_s: float
+    tip_eq: float  # tip.v at the equilibrium
 
     def energy(self, x):
         """Residual energy of full states ``x`` (numbers: (nx,) or (nx, n); or a CasADi column)."""
@@ -241,7 +243,10 @@ def residual_measure(model: Model, Omega_s: float, measure: str = "effective") -
             f"definite (lowest eigenvalue {lowest:.3g}): the spinning beam is unstable there, "
             f"so no residual vibration energy is defined; use residual='elastic'"
         )
-    return ResidualMeasure(q_eq, mass, stiffness, measure, n)
+    x_eq = np.concatenate([[0.0], q_eq, [Omega_s], np.zeros(n - 1)])
+    y_eq = np.array(model.output_function(0.0, x_eq, 0.0, p)).ravel()
+    tip_eq = float(y_eq[model.output_names.index("tip.v")])
+    return ResidualMeasure(q_eq, mass, stiffness, measure, n, Omega_s, tip_eq)
 
 
 # -- torque profiles --------------------------------------------------------------------
@@ -646,3 +651,208 @@ def solve_spinup(
             "substeps": substeps,
         },
     )
+
+
+def predict(
+    model: Model,
+    mesh: np.ndarray,
+    torque: np.ndarray,
+    transcription: Transcription,
+    torque_max: float,
+    Omega_s: float,
+) -> np.ndarray:
+    """States at the nodes of ``mesh`` under a given piecewise-linear torque, by the same
+    collocation equations the optimiser uses (to measure their error on finer meshes)."""
+    problem = SpinupProblem(
+        T=float(mesh[-1]), Omega_s=Omega_s, torque_max=torque_max, hub_inertia=1.0
+    )
+    scaling = _scaling(model, problem)
+    n, N, d = scaling.n_positions, mesh.size - 1, transcription.degree
+    interval = _collocation_interval(model, scaling, transcription)
+    h = np.diff(mesh) / mesh[-1]
+    opti = ca.Opti()
+    Z = opti.variable(2 * n, N + 1)
+    Zc = opti.variable(2 * n * d, N)
+    u = (np.asarray(torque, dtype=float) / torque_max)[None, :]
+    defects, z_end = interval.map(N)(Z[:, :N], Zc, u[:, :N], u[:, 1:], mesh[-1], h[None, :])
+    opti.subject_to(ca.vec(defects) == 0)
+    opti.subject_to(ca.vec(Z[:, 1:] - z_end) == 0)
+    opti.subject_to(Z[:, 0] == 0)
+    opti.minimize(0)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "tol": 1e-12})
+    solution = opti.solve()
+    return np.array(solution.value(Z)) * scaling.state_nominal[:, None]
+
+
+# -- replay through the unit ------------------------------------------------------------
+
+UNIT_SOLVER = {"solver.method": 2, "solver.rtol": 1e-9, "solver.atol": 1e-10}
+
+
+@dataclass
+class Replay:
+    """One torque profile driving the free-hub unit, and what it leaves behind."""
+
+    name: str
+    time: np.ndarray
+    torque: np.ndarray  # as held by the unit over each communication step
+    hub_rate: np.ndarray
+    tip_deflection: np.ndarray
+    states: np.ndarray  # (nx, len(time))
+    T: float
+    residual_energy: float  # E_res at T from the simulated state, J
+    residual_amplitude: float  # max |tip.v − tip_eq| after T, m
+    peak_deflection: float  # max |tip.v| over the run, m
+    peak_torque: float  # N·m
+    final_rate: float  # mean hub rate after T, rad/s
+
+
+def build_spinup_unit(
+    problem: SpinupProblem,
+    cache_dir: str | os.PathLike | None = None,
+    model: Model | None = None,
+) -> Path:
+    """The free-hub unit of the problem's formulation, with the implicit Radau solver."""
+    from .fmu import build_fmu  # a C compiler is needed only for replays
+
+    return build_fmu(model or problem.model(), cache_dir=cache_dir, solver=UNIT_SOLVER)
+
+
+def communication_step(T: float, intervals: int, largest: float = 0.025) -> float:
+    """A step dividing the mesh intervals (so torque breaks fall on communication points)."""
+    interval = T / intervals
+    return interval / math.ceil(interval / largest - 1e-9)
+
+
+def replay(
+    unit: str | os.PathLike,
+    name: str,
+    torque,
+    T: float,
+    measure: ResidualMeasure,
+    state_names: list[str],
+    step: float,
+    stop_time: float | None = None,
+) -> Replay:
+    """Drive the unit with τ(t) (held per communication step at its step average) and
+    measure the residual vibration after T."""
+    from .simulate import simulate
+
+    stop_time = 2 * T if stop_time is None else stop_time
+    signal = held_samples(torque, stop_time, step)
+    result = simulate(unit, stop_time=stop_time, output_interval=step, input=signal)
+    times = result["time"]
+    states = np.array([result[state] for state in state_names])
+    at_T = int(np.argmin(np.abs(times - T)))
+    tip = result["tip.v"]
+    after = times >= times[at_T]
+    return Replay(
+        name=name,
+        time=times,
+        torque=np.interp(times, signal["time"], signal["hub.torque"]),
+        hub_rate=result["hub.omega"],
+        tip_deflection=tip,
+        states=states,
+        T=T,
+        residual_energy=measure.energy(states[:, at_T]),
+        residual_amplitude=float(np.max(np.abs(tip[after] - measure.tip_eq))),
+        peak_deflection=float(np.max(np.abs(tip))),
+        peak_torque=float(np.max(np.abs(torque(np.linspace(0.0, T, 4001))))),
+        final_rate=float(np.mean(result["hub.omega"][after])),
+    )
+
+
+@dataclass
+class Comparison:
+    """The optimum, Kane's profile and a bang-bang pulse replayed on one unit."""
+
+    result: SpinupResult
+    replays: list[Replay]
+    formulation: str  # of the unit they were replayed on
+    prediction_error: dict  # unit against the optimiser's prediction at the nodes
+
+    def replay_named(self, name: str) -> Replay:
+        return next(r for r in self.replays if r.name == name)
+
+
+def compare_profiles(
+    result: SpinupResult,
+    on: SpinupProblem | None = None,
+    cache_dir: str | os.PathLike | None = None,
+    largest_step: float = 0.025,
+) -> Comparison:
+    """Replay the optimal torque, Kane's profile torque and the bang-bang pulse of the same
+    duration on the free-hub unit of ``on`` (default: the problem the optimum was designed
+    on; another formulation shows what a design is worth on a different model)."""
+    problem = result.problem
+    evaluation = on or problem
+    model = evaluation.model() if on is not None else None
+    model = model or problem.model()
+    measure = (
+        residual_measure(model, evaluation.Omega_s, evaluation.residual)
+        if on is not None
+        else result.measure
+    )
+    unit = build_spinup_unit(evaluation, cache_dir=cache_dir, model=model)
+    T = result.T
+    step = communication_step(T, result.mesh.size - 1, largest_step)
+    profiles = {
+        "optimal": result.torque_function(),
+        "Kane": lambda t: kane_torque(t, problem, T),
+        "bang-bang": lambda t: bang_bang_torque(t, problem, T),
+    }
+    replays = [
+        replay(unit, name, torque, T, measure, model.state_names, step)
+        for name, torque in profiles.items()
+    ]
+    optimal = replays[0]
+    nodes = np.searchsorted(optimal.time, result.mesh - 1e-9 * T)
+    error = {
+        "tip.v": float(np.max(np.abs(optimal.tip_deflection[nodes] - result.tip_deflection))),
+        "hub.omega": float(np.max(np.abs(optimal.hub_rate[nodes] - result.hub_rate))),
+    }
+    return Comparison(result, replays, evaluation.formulation, error)
+
+
+def plot_comparison(comparison: Comparison, path: str | os.PathLike, title: str = "") -> Path:
+    """Torque, hub rate, tip deflection, and the residual vibration after T magnified."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    result = comparison.result
+    colours = {"optimal": "C0", "Kane": "C1", "bang-bang": "C2"}
+    figure, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    for run in comparison.replays:
+        colour = colours.get(run.name)
+        label = f"{run.name} (residual {run.residual_energy:.2g} J)"
+        axes[0].plot(run.time, run.torque, color=colour, label=label)
+        axes[1].plot(run.time, run.hub_rate, color=colour)
+        axes[2].plot(run.time, run.tip_deflection, color=colour)
+        after = run.time >= run.T
+        deviation = np.abs(run.tip_deflection[after] - result.measure.tip_eq)
+        axes[3].semilogy(run.time[after], np.maximum(1e3 * deviation, 1e-6), color=colour)
+    if comparison.formulation == result.problem.formulation:
+        axes[1].plot(result.mesh, result.hub_rate, "k.", markersize=3, label="prediction")
+        axes[2].plot(result.mesh, result.tip_deflection, "k.", markersize=3)
+        axes[1].legend(loc="lower right")
+    for axis in axes:
+        axis.axvline(result.T, color="0.6", linewidth=0.8)
+        axis.grid(alpha=0.3)
+    axes[0].set_ylabel("hub.torque (N·m)")
+    axes[1].set_ylabel("hub.omega (rad/s)")
+    axes[2].set_ylabel("tip.v (m)")
+    axes[3].set_ylabel("|tip.v| after T (mm)")
+    axes[3].set_xlabel("time (s)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(
+        title
+        or f"designed on {result.problem.formulation}, replayed on {comparison.formulation}: "
+        f"Ω_s = {result.problem.Omega_s:g} rad/s, T = {result.T:.3g} s"
+    )
+    figure.tight_layout()
+    path = Path(path)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path

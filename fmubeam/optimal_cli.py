@@ -1,0 +1,193 @@
+"""``fmubeam optimize SCENE``: design an optimal spin-up torque and replay it on the unit.
+
+    fmubeam optimize kane_free_hub --hub-inertia 400 --T 15 --omega-s 4 --torque-max 500 -o out
+
+SCENE is a scene file (or the name of one in ``models/``) giving the beam, the hub (J, R,
+Ω_s, T_s) and the modes; the options override them. Writes to DIR the optimal torque
+(``torque.csv``), the summary (``summary.json``) and the comparison figure
+(``comparison.png``), and prints a summary table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .optimal import (
+    OptimalControlError,
+    SpinupProblem,
+    Transcription,
+    compare_profiles,
+    plot_comparison,
+    solve_spinup,
+)
+
+
+def add_optimize_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``optimize`` on an ``argparse`` subparsers object."""
+    parser = subparsers.add_parser(
+        "optimize",
+        help="optimal spin-up torque of a free hub (IPOPT), replayed on the unit",
+        description=__doc__.split("\n\n")[0],
+    )
+    parser.add_argument("scene", help="scene file, or the name of one in models/")
+    parser.add_argument("--T", type=float, help="spin-up time, s (default: the scene's T_s)")
+    parser.add_argument("--omega-s", type=float, help="final spin rate, rad/s (scene's Omega_s)")
+    parser.add_argument("--torque-max", type=float, help="torque bound, N.m (default: 1.5x the "
+                        "peak torque of Kane's profile for a rigid system)")  # fmt: skip
+    parser.add_argument("--torque-rate-max", type=float, help="torque-rate bound, N.m/s")
+    parser.add_argument("--formulation", default="kane", help="formulation key (default kane)")
+    parser.add_argument("--hub-inertia", type=float, help="hub inertia J, kg.m2 (scene's J)")
+    parser.add_argument("--modes", type=int, help="in-plane modes (default: the scene's)")
+    parser.add_argument("--axial-modes", type=int, help="axial modes (default: the scene's)")
+    parser.add_argument("--intervals", type=int, default=120, help="mesh intervals (120)")
+    parser.add_argument("--degree", type=int, default=3, help="collocation degree (3)")
+    parser.add_argument("--scheme", choices=("radau", "legendre"), default="radau")
+    parser.add_argument("--method", choices=("collocation", "shooting"), default="collocation")
+    parser.add_argument("--effort-weight", type=float, default=1e-2)
+    parser.add_argument("--residual", choices=("effective", "elastic"), default="effective",
+                        help="stiffness of the residual vibration energy")  # fmt: skip
+    parser.add_argument("--minimum-time", action="store_true",
+                        help="minimise T (<= --T) under --residual-bound")  # fmt: skip
+    parser.add_argument("--residual-bound", type=float, help="residual energy bound, J")
+    parser.add_argument("--replay-on", help="also replay on this formulation's unit")
+    parser.add_argument("--no-replay", action="store_true", help="skip the unit replay")
+    parser.add_argument("-o", "--output", default="optimize-out", help="output directory")
+    parser.add_argument("--quiet", action="store_true", help="no IPOPT iteration output")
+    parser.set_defaults(handler=optimize_command)
+    return parser
+
+
+def problem_from_arguments(args: argparse.Namespace) -> SpinupProblem:
+    """The spin-up problem: the scene's beam, hub and modes, with the options applied."""
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    hub_inertia = args.hub_inertia if args.hub_inertia is not None else scene.hub.J
+    if not hub_inertia > 0:
+        raise OptimalControlError(
+            f"scene {scene.name} has no hub inertia (hub.J = {scene.hub.J}); give --hub-inertia"
+        )
+    problem = SpinupProblem(
+        formulation=args.formulation,
+        beam=scene.beam,
+        hub_inertia=hub_inertia,
+        hub_radius=scene.hub.R,
+        inplane_modes=args.modes or scene.modes.inplane,
+        axial_modes=args.axial_modes or scene.modes.axial,
+        Omega_s=args.omega_s if args.omega_s is not None else scene.hub.Omega_s,
+        T=args.T if args.T is not None else scene.hub.T_s,
+        torque_max=1.0,  # set below
+        torque_rate_max=args.torque_rate_max,
+        effort_weight=args.effort_weight,
+        residual=args.residual,
+        minimum_time=args.minimum_time,
+        residual_bound=args.residual_bound,
+    )
+    kane_peak = 2 * problem.rigid_inertia * problem.Omega_s / problem.T
+    torque_max = args.torque_max if args.torque_max is not None else 1.5 * kane_peak
+    return SpinupProblem(**{**problem.__dict__, "torque_max": torque_max})
+
+
+def summary_rows(comparison) -> list[tuple[str, str, str, str, str, str]]:
+    rows = [("profile", "residual E (J)", "residual |tip.v| (m)", "peak |tip.v| (m)",
+             "peak |torque| (N.m)", "mean rate after T")]  # fmt: skip
+    for run in comparison.replays:
+        rows.append(
+            (
+                run.name,
+                f"{run.residual_energy:.3g}",
+                f"{run.residual_amplitude:.3g}",
+                f"{run.peak_deflection:.3g}",
+                f"{run.peak_torque:.1f}",
+                f"{run.final_rate:.4f}",
+            )
+        )
+    return rows
+
+
+def print_table(rows) -> None:
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    for index, row in enumerate(rows):
+        print("  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True)))
+        if index == 0:
+            print("  ".join("-" * width for width in widths))
+
+
+def optimize_command(args: argparse.Namespace) -> int:
+    """Run ``fmubeam optimize``; returns the exit status (2 for an infeasible request)."""
+    from .scene import SceneError
+
+    output = Path(args.output)
+    try:
+        problem = problem_from_arguments(args)
+        transcription = Transcription(
+            method=args.method,
+            intervals=args.intervals,
+            degree=args.degree,
+            scheme=args.scheme,
+            print_level=0 if args.quiet else 5,
+        )
+        result = solve_spinup(problem, transcription)
+    except (OptimalControlError, SceneError, ValueError) as error:
+        print(f"fmubeam optimize: {error}", file=sys.stderr)
+        return 2
+    output.mkdir(parents=True, exist_ok=True)
+    result.write_csv(output / "torque.csv")
+    summary = {
+        "formulation": problem.formulation,
+        "Omega_s": problem.Omega_s,
+        "T": result.T,
+        "torque_max": problem.torque_max,
+        "predicted_residual_energy": result.residual_energy,
+        "kane_residual_energy": result.kane_residual_energy,
+        "peak_torque": result.peak_torque,
+        "effort": result.effort,
+        "ipopt": result.stats,
+    }
+    print(
+        f"\n{problem.formulation}: Ω_s = {problem.Omega_s:g} rad/s, T = {result.T:.4g} s, "
+        f"|τ| ≤ {problem.torque_max:.1f} N·m, IPOPT {result.stats['return_status']} in "
+        f"{result.stats['iterations']} iterations, {result.stats['seconds']:.2f} s; "
+        f"predicted residual energy {result.residual_energy:.3g} J"
+    )
+    if not args.no_replay:
+        on = [None]
+        if args.replay_on and args.replay_on != problem.formulation:
+            on.append(SpinupProblem(**{**problem.__dict__, "formulation": args.replay_on}))
+        summary["replays"] = {}
+        for evaluation in on:
+            comparison = compare_profiles(result, on=evaluation)
+            suffix = "" if evaluation is None else f"-on-{evaluation.formulation}"
+            plot_comparison(comparison, output / f"comparison{suffix}.png")
+            print(f"\nreplayed on the {comparison.formulation} unit (after T: τ = 0):")
+            print_table(summary_rows(comparison))
+            summary["replays"][comparison.formulation] = {
+                "prediction_error": comparison.prediction_error,
+                "profiles": {
+                    run.name: {
+                        "residual_energy": run.residual_energy,
+                        "residual_amplitude": run.residual_amplitude,
+                        "peak_deflection": run.peak_deflection,
+                        "peak_torque": run.peak_torque,
+                    }
+                    for run in comparison.replays
+                },
+            }
+    (output / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"\nwritten: {output}/torque.csv, summary.json" + ("" if args.no_replay else ", *.png"))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry point: ``python -m fmubeam.optimal_cli optimize SCENE ...``."""
+    parser = argparse.ArgumentParser(prog="fmubeam")
+    add_optimize_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.handler(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
