@@ -639,9 +639,11 @@ class Progress:
     def _write(self) -> None:
         self.last = time.perf_counter()
         elapsed = self.last - self.started
-        left = elapsed / self.count * (self.total - self.count) if self.count else math.nan
+        left = ""
+        if self.count:
+            left = f"about {elapsed / self.count * (self.total - self.count):.0f} s left"
         sys.stderr.write(f"\rsweep: {self.count}/{self.total} runs, {self.failed} failed, "
-                         f"{elapsed:.1f} s, about {left:.0f} s left ")  # fmt: skip
+                         f"{elapsed:.1f} s {left} ")  # fmt: skip
         sys.stderr.flush()
 
     def close(self) -> None:
@@ -670,20 +672,25 @@ def plan_runs(
     units: Mapping[str, str | os.PathLike],
     parameter_sets: Sequence[Mapping[str, float | int]],
     settings: RunSettings,
+    unit_values: Mapping[str, Mapping[str, float | int]] | None = None,
 ) -> tuple[list[Run], dict[str, type]]:
     """Every run of the sweep (units outer, parameter sets inner) and each parameter's
-    Python type; checks that every unit has every parameter."""
+    Python type; checks that every unit has every parameter. ``unit_values`` are start
+    values of each unit applied under the parameter sets."""
     runs: list[Run] = []
     types: dict[str, type] = {}
     for label, path in units.items():
         path = Path(path).resolve()
         guid, settable = _unit_facts(path)
-        for values in parameter_sets:
+        base = dict((unit_values or {}).get(label, {}))
+        for swept in parameter_sets:
+            values = {**base, **swept}
             unknown = [n for n in values if n not in settable]
             if unknown:
                 raise ValueError(
                     f"unit {label!r} ({path.name}) has no settable variable "
-                    f"{', '.join(unknown)}"
+                    f"{', '.join(unknown)} (a scene's 'fixed' parameters are constants of "
+                    "the unit)"
                 )
             parameters: dict[str, float | int] = {}
             for name, value in values.items():
@@ -717,6 +724,7 @@ def sweep(
     bounds: Mapping[str, float] | None = None,
     samples: Mapping[str, Sequence[float]] | None = None,
     settle_time: float | None = None,
+    unit_values: Mapping[str, Mapping[str, float | int]] | None = None,
     workers: int = 1,
     scheduler: str | None = None,
     chunk_size: int | None = None,
@@ -735,6 +743,7 @@ def sweep(
     bounds          {output: largest |value|}: a run past it fails as diverged
     samples         {output: times}: columns "<output>@<time>" with the value at each time
     settle_time     start of the residual (default: the run's spinup.T_s)
+    unit_values     {label: {name: value}}: start values of each unit under the swept ones
     workers         1: this process; more: a process pool of that size
     scheduler       "local" (a Dask LocalCluster of ``workers``) or a Dask scheduler address
     chunk_size      runs per task (default: about eight tasks per worker, at most 32)
@@ -764,7 +773,7 @@ def sweep(
         late = [at for _, at in settings.samples if not start_time <= at <= stop_time]
         if late:
             raise ValueError(f"sample times {late} lie outside [{start_time}, {stop_time}]")
-    runs, types = plan_runs(units, combined, settings)
+    runs, types = plan_runs(units, combined, settings, unit_values)
     columns = ["key", "unit", *types, *SUMMARY_NAMES,
                *(sample_column(n, t) for n, t in settings.samples), *STATUS_COLUMNS]  # fmt: skip
     column_types: dict[str, type] = {c: float for c in columns}
@@ -973,10 +982,12 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--grid", action="append", type=parse_assignment, default=[],
                         metavar="NAME=VALUES", help="swept values: start:stop:step, a,b,c or "
                         "one value; 'formulation=kane,vigneron' sweeps formulations")  # fmt: skip
-    parser.add_argument("--formulation", default="kane", help="formulation key(s), "
-                        "comma separated (default kane)")  # fmt: skip
-    parser.add_argument("--beam", default="kane1987", help="beam preset (default kane1987)")
-    parser.add_argument("--modes", type=int, default=None, help="in-plane bending modes")
+    parser.add_argument("--formulation", default="kane", help="without a scene: formulation "
+                        "key(s), comma separated (default kane)")  # fmt: skip
+    parser.add_argument("--beam", default="kane1987", help="without a scene: beam preset "
+                        "(default kane1987)")  # fmt: skip
+    parser.add_argument("--modes", type=int, default=None, help="in-plane bending modes "
+                        "(overrides the scene's)")  # fmt: skip
     parser.add_argument("--stop-time", type=float, default=None)
     parser.add_argument("--output-interval", type=float, default=None)
     parser.add_argument("--bound", action="append", type=parse_assignment, default=[],
@@ -994,16 +1005,38 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _scene_units(args: argparse.Namespace, formulations: list[str]) -> dict[str, Path]:
-    """The units of the sweep: from the scene file when given, else from the options."""
-    if args.scene:
-        from fmubeam import scene as scenes
+def _units_of_the_command(args: argparse.Namespace, formulations: list[str]) -> dict[str, Any]:
+    """Units, their start values and the default stop time and output interval of the
+    sweep: from the scene file when one is given, else from --formulation and --beam."""
+    if not args.scene:
+        from fmubeam.modes import Modes
 
-        return scenes.sweep_units(args.scene, formulations or None)
-    from fmubeam.modes import Modes
+        modes = Modes(inplane=args.modes) if args.modes else None
+        keys = formulations or args.formulation.split(",")
+        units = build_units(keys, beam=args.beam, modes=modes)
+        return {"units": units, "unit_values": {}, "stop_time": None, "output_interval": None}
+    from dataclasses import replace
 
-    modes = Modes(inplane=args.modes) if args.modes else None
-    return build_units(formulations or args.formulation.split(","), beam=args.beam, modes=modes)
+    from fmubeam.scene import SceneError, build_scene_units, load_scene
+
+    try:
+        scene = load_scene(args.scene)
+    except SceneError as error:
+        raise SystemExit(f"fmubeam sweep: {error}") from None
+    if scene.inputs:
+        raise SystemExit(f"fmubeam sweep: {args.scene} drives its units through input "
+                         "signals, which sweeps do not feed yet")  # fmt: skip
+    if formulations:
+        scene = replace(scene, formulations=tuple(formulations))
+    if args.modes:
+        scene = replace(scene, modes=replace(scene.modes, inplane=args.modes))
+    built = build_scene_units(scene)
+    return {
+        "units": {key: unit.path for key, unit in built.items()},
+        "unit_values": {key: scene.start_values_for(unit.model) for key, unit in built.items()},
+        "stop_time": scene.stop_time,
+        "output_interval": scene.output_interval,
+    }
 
 
 def sweep_command(args: argparse.Namespace) -> int:
@@ -1020,11 +1053,13 @@ def sweep_command(args: argparse.Namespace) -> int:
             grid[name] = values
     bounds = {name: float(value) for name, value in args.bound}
     samples = {name: [float(v) for v in parse_values(value)] for name, value in args.at}
-    units = _scene_units(args, formulations)
+    found = _units_of_the_command(args, formulations)
     folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
     rows = sweep(
-        units, grid, stop_time=args.stop_time, output_interval=args.output_interval,
+        found["units"], grid, unit_values=found["unit_values"],
+        stop_time=args.stop_time if args.stop_time is not None else found["stop_time"],
+        output_interval=args.output_interval or found["output_interval"],
         bounds=bounds, samples=samples, workers=args.workers, scheduler=args.scheduler,
         chunk_size=args.chunk_size, output=folder / "sweep.csv",
         retry_failed=args.retry_failed, progress=not args.no_progress,

@@ -208,3 +208,26 @@ def test_sweep_command_writes_the_table_and_the_plot(
     assert len(rows) == 6 and {r["unit"] for r in rows} == {"kane", "conventional"}
     assert "tip.v@5" in rows[0]
     assert (tmp_path / "sweep.png").stat().st_size > 10_000
+
+
+def test_sweep_command_loads_a_scene(
+    cache_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pytest.importorskip("fmubeam.scene", reason="the scene module is not there")
+    monkeypatch.setenv("FMUBEAM_CACHE", str(cache_dir))
+    scene = tmp_path / "small_spinup.toml"
+    scene.write_text(
+        'name = "small_spinup"\nformulation = ["kane", "conventional"]\n'
+        'outputs = ["tip.u", "tip.v", "hub.omega", "hub.torque"]\n'
+        '[beam]\npreset = "kane1987"\n[hub]\nkind = "spinup"\nOmega_s = 4.0\nT_s = 5.0\n'
+        "[modes]\ninplane = 2\n[simulation]\nstop_time = 8.0\noutput_interval = 0.1\n"
+    )
+    status = batch.main([
+        "sweep", str(scene), "--grid", "spinup.Omega_s=2,10", "--grid", "formulation=kane",
+        "--workers", "1", "--no-progress", "--plot", "residual_tip_v", "-o", str(tmp_path),
+    ])  # fmt: skip
+    assert status == 0
+    with (tmp_path / "sweep.csv").open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [(r["unit"], r["status"], r["end_time"]) for r in rows] == [("kane", OK, "8.0")] * 2
+    assert all(float(r["residual_tip_v"]) < float(r["peak_tip_v"]) for r in rows)
