@@ -1,0 +1,154 @@
+"""Optimal spin-up: convergence, constraints, replay on the unit, infeasible requests."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pytest
+
+from fmubeam.optimal import (
+    OptimalControlError,
+    SpinupProblem,
+    Transcription,
+    compare_profiles,
+    predict,
+    solve_spinup,
+)
+from fmubeam.optimal_cli import add_optimize_parser
+
+# Kane's beam on a 400 kg·m² hub, 2 in-plane modes and 1 axial mode (kane keeps the
+# stretch), spun to 4 rad/s in 5 s: short enough that Kane's profile leaves a clear
+# residual vibration (about 0.1 J), small enough to solve in about a second.
+SMALL = SpinupProblem(T=5.0, Omega_s=4.0, torque_max=1000.0, inplane_modes=2, axial_modes=1)
+INTERVALS = 30
+
+
+@pytest.fixture(scope="module")
+def small_model():
+    return SMALL.model()
+
+
+@pytest.fixture(scope="module")
+def small_result(small_model):
+    return solve_spinup(SMALL, Transcription(intervals=INTERVALS, print_level=0), small_model)
+
+
+@pytest.fixture(scope="module")
+def small_comparison(small_result, fmu_cache_dir):
+    return compare_profiles(small_result, cache_dir=fmu_cache_dir)
+
+
+def test_ipopt_converges_and_constraints_hold(small_result):
+    result = small_result
+    assert result.stats["success"], result.stats
+    assert result.stats["iterations"] < 100
+    n = len(result.state_names) // 2
+    assert np.max(np.abs(result.torque)) <= SMALL.torque_max * (1 + 1e-6)
+    assert result.torque[0] == pytest.approx(0.0, abs=1e-6)
+    assert result.torque[-1] == pytest.approx(0.0, abs=1e-6)
+    assert np.allclose(result.states[:, 0], 0.0, atol=1e-9)
+    assert result.hub_rate[-1] == pytest.approx(SMALL.Omega_s, abs=1e-8)
+    assert result.states[n, -1] == result.hub_rate[-1]
+    # the optimiser's own claim: far below Kane's profile (checked by replay below)
+    assert result.residual_energy < 1e-3 * result.kane_residual_energy
+
+
+def test_optimum_leaves_less_vibration_than_kane_when_replayed(small_comparison):
+    optimal = small_comparison.replay_named("optimal")
+    kane = small_comparison.replay_named("Kane")
+    bang = small_comparison.replay_named("bang-bang")
+    assert kane.residual_energy > 0.05  # J: Kane's profile in 5 s leaves vibration
+    assert optimal.residual_energy < 0.01 * kane.residual_energy
+    assert optimal.residual_amplitude < 0.1 * kane.residual_amplitude
+    assert bang.residual_energy > kane.residual_energy
+    # every profile delivers the same angular momentum; a vibrating beam carries more
+    # inertia on average (v² terms), so the bang-bang pulse ends a little slower
+    assert optimal.final_rate == pytest.approx(SMALL.Omega_s, rel=1e-4)
+    assert kane.final_rate == pytest.approx(SMALL.Omega_s, rel=1e-3)
+    assert bang.final_rate == pytest.approx(SMALL.Omega_s, rel=1e-2)
+
+
+def test_unit_replay_matches_prediction_within_collocation_error(
+    small_model, small_result, small_comparison
+):
+    """The collocation error of the prediction is measured by solving the same torque's
+    collocation equations on a mesh twice as fine: at order p the coarse error is about
+    |coarse − fine| · 2^p / (2^p − 1), at most 2x that difference for p ≥ 1. The unit
+    (Radau IIA, rtol 1e-9) and its step-averaged input add far less (about 1e-6 m).
+    A factor 3 on the measured difference plus 1e-5 m is therefore the tolerance."""
+    result = small_result
+    fine_mesh = np.linspace(0.0, result.T, 2 * INTERVALS + 1)
+    fine_torque = np.interp(fine_mesh, result.mesh, result.torque)
+    fine = predict(
+        small_model, fine_mesh, fine_torque, result.transcription, SMALL.torque_max, SMALL.Omega_s
+    )
+    output = small_model.output_function.map(fine_mesh.size)
+    y = np.array(
+        output(fine_mesh[None, :], fine, fine_torque[None, :], small_model.parameter_values())
+    )
+    fine_tip = y[small_model.output_names.index("tip.v")][::2]
+    collocation_error = float(np.max(np.abs(fine_tip - result.tip_deflection)))
+    peak = float(np.max(np.abs(result.tip_deflection)))
+    assert collocation_error < 0.01 * peak  # the mesh resolves the motion
+    assert small_comparison.prediction_error["tip.v"] <= 3 * collocation_error + 1e-5
+    assert small_comparison.prediction_error["hub.omega"] <= 1e-3
+
+
+def test_multiple_shooting_on_a_formulation_without_axial_field():
+    problem = SpinupProblem(formulation="vigneron", T=5.0, Omega_s=4.0, torque_max=1000.0)
+    result = solve_spinup(problem, Transcription(method="shooting", intervals=20, print_level=0))
+    assert result.stats["success"]
+    assert result.stats["substeps"] >= 1
+    assert result.hub_rate[-1] == pytest.approx(4.0, abs=1e-8)
+    assert result.residual_energy < 1e-3 * result.kane_residual_energy
+
+
+def test_minimum_time_meets_the_residual_bound(small_model):
+    bound = 1e-3  # J
+    problem = SpinupProblem(**{**SMALL.__dict__, "minimum_time": True, "residual_bound": bound})
+    result = solve_spinup(problem, Transcription(intervals=INTERVALS, print_level=0), small_model)
+    assert problem.least_time <= result.T < SMALL.T
+    assert result.residual_energy <= bound * (1 + 1e-4)
+    assert result.peak_torque <= SMALL.torque_max * (1 + 1e-6)
+
+
+def test_too_small_torque_bound_fails_before_ipopt():
+    problem = SpinupProblem(T=5.0, Omega_s=4.0, torque_max=100.0)
+    with pytest.raises(OptimalControlError, match=r"infeasible.*J_total·Ω_s/T"):
+        solve_spinup(problem)
+
+
+def test_ipopt_infeasibility_is_a_clear_error():
+    # enough torque, but a rate bound of 100 N·m/s cannot deliver J_total·Ω_s = 3200 N·m·s
+    # in 5 s (at most a triangle of 100 · 2.5² = 625 N·m·s)
+    problem = SpinupProblem(T=5.0, Omega_s=4.0, torque_max=1000.0, torque_rate_max=100.0)
+    with pytest.raises(OptimalControlError, match="infeasible: IPOPT found no torque"):
+        solve_spinup(problem, Transcription(intervals=6, print_level=0))
+
+
+def test_command_reports_an_infeasible_request(capsys, tmp_path):
+    parser = argparse.ArgumentParser(prog="fmubeam")
+    add_optimize_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(
+        ["optimize", "kane_free_hub", "--hub-inertia", "400", "--T", "5", "--torque-max", "10",
+         "-o", str(tmp_path)]
+    )  # fmt: skip
+    assert args.handler(args) == 2
+    assert "infeasible" in capsys.readouterr().err
+
+
+def test_command_writes_torque_and_summary(capsys, tmp_path):
+    parser = argparse.ArgumentParser(prog="fmubeam")
+    add_optimize_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(
+        ["optimize", "kane_free_hub", "--hub-inertia", "400", "--T", "5", "--modes", "2",
+         "--axial-modes", "1", "--intervals", "20", "--quiet", "--no-replay",
+         "-o", str(tmp_path)]
+    )  # fmt: skip
+    assert args.handler(args) == 0
+    table = np.genfromtxt(tmp_path / "torque.csv", delimiter=",", names=True)
+    assert table["time"][-1] == pytest.approx(5.0)
+    assert table["hubtorque"][0] == pytest.approx(0.0, abs=1e-6)
+    assert (tmp_path / "summary.json").exists()
+    assert "Solve_Succeeded" in capsys.readouterr().out
