@@ -35,6 +35,8 @@ from fmpy.fmi2 import (
     fmi2Error,
 )
 from fmpy.validation import validate_fmu
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from fmubeam.fmu import build_fmu
 from fmubeam.model import Model, Variable
@@ -128,6 +130,31 @@ def clock_model() -> Model:
     )
 
 
+def linear_model() -> Model:
+    """x' = A x with the entries of A as tunable parameters, x(0) = (1, 0)."""
+    t = ca.MX.sym("t")
+    x = ca.MX.sym("x", 2)
+    p = ca.MX.sym("p", 4)
+    a = ca.reshape(p, 2, 2).T
+    return Model(
+        name="linear",
+        description="linear system with a parameter matrix",
+        t=t,
+        x=x,
+        u=ca.MX.sym("u", 0),
+        p=p,
+        xdot=a @ x,
+        y=ca.MX(0, 1),
+        states=(Variable("x1", 1.0), Variable("x2", 0.0)),
+        inputs=(),
+        parameters=tuple(
+            Variable(f"A[{i}]", value, variability="tunable")
+            for i, value in enumerate((-1.0, 0.0, 0.0, -1.0), start=1)
+        ),
+        outputs=(),
+    )
+
+
 def stiff_solution(t: np.ndarray, lam: float = 1e4) -> np.ndarray:
     a = np.array([[-1.0, 1.0], [0.0, -lam]])
     return np.array([scipy.linalg.expm(a * ti) @ np.array([1.0, 1.0]) for ti in t])
@@ -144,6 +171,12 @@ def oscillator_fmu(fmu_cache_dir: Path) -> Path:
 @pytest.fixture(scope="module")
 def stiff_fmu(fmu_cache_dir: Path) -> Path:
     return build_fmu(stiff_model(), cache_dir=fmu_cache_dir)
+
+
+@pytest.fixture(scope="module")
+def linear_runner(fmu_cache_dir: Path):
+    with UnitRunner(build_fmu(linear_model(), cache_dir=fmu_cache_dir)) as runner:
+        yield runner
 
 
 @pytest.fixture(scope="module")
@@ -460,6 +493,29 @@ def test_too_many_steps_is_discarded(stiff_fmu: Path) -> None:
     expect_error(lambda: fmu.doStep(0.0, 0.5), messages, "solver.max_steps", status=DISCARD)
     assert unit.get(fmu, "a", "b") == [1.0, 1.0]
     fmu.freeInstance()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    entries=st.lists(st.floats(-300.0, 300.0), min_size=4, max_size=4),
+    method=st.sampled_from([1, 2]),
+    step=st.floats(0.01, 0.7),
+)
+def test_adaptive_solvers_on_random_linear_systems(
+    linear_runner: UnitRunner, entries: list[float], method: int, step: float
+) -> None:
+    a = np.array(entries).reshape(2, 2)
+    assume(np.max(np.linalg.eigvals(a).real) < 0.5)
+    values = {f"A[{i + 1}]": v for i, v in enumerate(entries)}
+    result = linear_runner.simulate(
+        start_values={**values, "solver.method": method, "solver.rtol": 1e-9,
+                      "solver.atol": 1e-12},
+        stop_time=2.0, output_interval=step,
+    )  # fmt: skip
+    exact = np.array([scipy.linalg.expm(a * t) @ [1.0, 0.0] for t in result["time"]])
+    scale = 1.0 + np.max(np.abs(exact))
+    np.testing.assert_allclose(result["x1"], exact[:, 0], atol=1e-6 * scale)
+    np.testing.assert_allclose(result["x2"], exact[:, 1], atol=1e-6 * scale)
 
 
 # -- FMU state --------------------------------------------------------------------------
