@@ -124,12 +124,15 @@ def timed_sweep(units, grid, records: list[dict], label: str, **options) -> tupl
     wall = time.perf_counter() - started
     failed = sum(r["status"] != "ok" for r in rows)
     run_time = sum(r["wall_time"] for r in rows)
+    cpu_time = sum(r["cpu_time"] for r in rows)
     load = os.getloadavg()[0]
     print(f"  {label}: {len(rows)} runs in {wall:.2f} s ({failed} failed), "
-          f"first result after {first_result[0]:.2f} s, "
-          f"sum of run times {run_time:.2f} s, load average {load:.1f}", flush=True)  # fmt: skip
+          f"first result after {first_result[0]:.2f} s, sum of run wall times "
+          f"{run_time:.2f} s, of run CPU times {cpu_time:.2f} s, load average {load:.1f}",
+          flush=True)  # fmt: skip
     for name, value, unit in (("wall_time", wall, "s"), ("first_result", first_result[0], "s"),
-                              ("sum_of_run_times", run_time, "s"), ("runs", len(rows), ""),
+                              ("sum_of_run_times", run_time, "s"),
+                              ("sum_of_run_cpu_times", cpu_time, "s"), ("runs", len(rows), ""),
                               ("failed", failed, ""), ("load_average_1min", load, "")):  # fmt: skip
         records.append({"measurement": f"{label}_{name}", "setting": "", "value": value,
                         "unit": unit})  # fmt: skip

@@ -9,7 +9,8 @@
 
 One row per run: the unit, the parameters, summary values (peak and residual tip
 deflection, peak hub torque, final hub rate, outputs at chosen times), the status ("ok" or
-"failed" with a message), the time reached and the wall time. Rows go to the CSV file as
+"failed" with a message), the time reached, the wall and CPU time of the run (their ratio
+shows how much other work on the machine slowed it) and the worker. Rows go to the CSV file as
 they arrive; calling :func:`sweep` again with the same file skips the runs already in it
 (a run is identified by a hash of its unit and inputs), so an interrupted sweep resumes.
 
@@ -68,7 +69,7 @@ SUMMARY_COLUMNS: tuple[tuple[str, str], ...] = (
     ("final_hub_omega", "hub.omega"),  # hub.omega at the stop time
 )
 SUMMARY_NAMES = tuple(name for name, _ in SUMMARY_COLUMNS)
-STATUS_COLUMNS = ("status", "message", "end_time", "wall_time", "worker")
+STATUS_COLUMNS = ("status", "message", "end_time", "wall_time", "cpu_time", "worker")
 TEXT_COLUMNS = ("key", "unit", "status", "message", "worker")
 OK = "ok"
 FAILED = "failed"
@@ -120,6 +121,18 @@ class Run:
 def sample_column(name: str, at: float) -> str:
     """Column name of output ``name`` sampled at time ``at``."""
     return f"{name}@{at:g}"
+
+
+def blank_values(settings: RunSettings) -> Row:
+    """The summary and sample columns of a run, all NaN (what a failed run reports)."""
+    row: Row = dict.fromkeys(SUMMARY_NAMES, math.nan)
+    row.update({sample_column(n, t): math.nan for n, t in settings.samples})
+    return row
+
+
+def worker_name() -> str:
+    """host:pid of this process, the worker column of its rows."""
+    return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def run_key(
@@ -222,10 +235,9 @@ class UnitSession:
 
     def run(self, parameters: Mapping[str, float | int], settings: RunSettings) -> Row:
         """Simulate once; returns the summary columns and the status columns."""
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.process_time()
         self.messages.clear()
-        row: Row = dict.fromkeys(SUMMARY_NAMES, math.nan)
-        row.update({sample_column(n, t): math.nan for n, t in settings.samples})
+        row = blank_values(settings)
         end_time = math.nan
         try:
             times = self.time_grid(settings)
@@ -241,7 +253,8 @@ class UnitSession:
             row.update(status=FAILED, message=f"{type(error).__name__}: {error}")
         row["end_time"] = end_time
         row["wall_time"] = time.perf_counter() - started
-        row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+        row["cpu_time"] = time.process_time() - cpu_started
+        row["worker"] = worker_name()
         return row
 
     def _explain(self, error: FMICallException) -> str:
@@ -401,17 +414,16 @@ def run_chunk(runs: Sequence[Run], settings: RunSettings) -> list[Row]:
         try:
             session = session_for(run.fmu_path)
         except Exception as error:
-            row: Row = dict.fromkeys(SUMMARY_NAMES, math.nan)
-            row.update({sample_column(n, t): math.nan for n, t in settings.samples})
+            row = blank_values(settings)
             row.update(status=FAILED, message=f"cannot load the unit: {error}", end_time=math.nan,
-                       wall_time=0.0, worker=f"{socket.gethostname()}:{os.getpid()}")  # fmt: skip
+                       wall_time=0.0, cpu_time=0.0, worker=worker_name())  # fmt: skip
         else:
             row = session.run(run.parameters, settings)
         rows.append({"key": run.key, "unit": run.unit, **run.parameters, **row})
     return rows
 
 
-# -- executors: yield (runs, rows) as tasks finish -------------------------------------
+# -- executors: each yields the rows of a task as the task finishes -------------------
 
 Chunk = list[Run]
 
@@ -419,11 +431,9 @@ Chunk = list[Run]
 def _failed_rows(runs: Sequence[Run], settings: RunSettings, message: str) -> list[Row]:
     rows = []
     for run in runs:
-        row: Row = {"key": run.key, "unit": run.unit, **run.parameters}
-        row.update(dict.fromkeys(SUMMARY_NAMES, math.nan))
-        row.update({sample_column(n, t): math.nan for n, t in settings.samples})
+        row: Row = {"key": run.key, "unit": run.unit, **run.parameters, **blank_values(settings)}
         row.update(status=FAILED, message=message, end_time=math.nan, wall_time=math.nan,
-                   worker="")  # fmt: skip
+                   cpu_time=math.nan, worker="")  # fmt: skip
         rows.append(row)
     return rows
 

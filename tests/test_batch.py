@@ -137,7 +137,7 @@ def test_interrupted_sweep_resumes_without_repeating_or_losing_runs(
 
     # the rows read back from the file equal those of a fresh sweep
     fresh = sweep(units, grid, **{**options, "output": None})
-    assert same_rows(rows, fresh, ignore=("wall_time", "worker"))
+    assert same_rows(rows, fresh, ignore=("wall_time", "cpu_time", "worker"))
 
     # a third call has nothing left to do
     third: list[dict] = []
