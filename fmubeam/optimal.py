@@ -22,10 +22,11 @@ of the beam's motion about its relative equilibrium q_eq at the spin rate Ω_s,
 
 with M_qq the elastic block of the mass matrix and K either the effective stiffness of the
 model's own equations linearised at Ω_s (``residual="effective"``, default: elastic plus
-centrifugal stiffening and softening, a conserved quantity of the free vibration at that
-spin rate) or the elastic stiffness alone (``residual="elastic"``: positive definite for
-every formulation, also for ``conventional`` above its first bending frequency, where the
-effective stiffness is indefinite and the spinning beam is unstable).
+centrifugal stiffening and softening, conserved by the linearised free vibration at that
+spin rate with the hub rate held) or the elastic stiffness alone (``residual="elastic"``,
+the Hessian of the output ``energy.strain``: positive definite for every formulation, also
+for ``conventional`` above its first bending frequency, where the effective stiffness is
+indefinite and the spinning beam is unstable).
 
 Variables are scaled by nominals (states by the model's nominals, hub angle and rate by
 Ω_s T and Ω_s, torque by τ_max, time by T) and the problem is warm-started from Kane's
@@ -230,11 +231,15 @@ def residual_measure(model: Model, Omega_s: float, measure: str = "effective") -
     if measure == "effective":
         stiffness = -np.array(ca.Function("k", [q], [ca.jacobian(elastic_force, q)])(q_eq))
     else:
-        strain = model.y[model.output_names.index("energy.strain")]
-        positions = model.x[1:n]
-        hessian = ca.Function("k", [model.x, model.u, model.p], [ca.hessian(strain, positions)[0]])
-        state = np.concatenate([[0.0], q_eq, [Omega_s], np.zeros(n - 1)])
-        stiffness = np.array(hessian(state, 0.0, p))
+        strain = ca.Function(
+            "strain",
+            [model.x, model.u, model.p],
+            [model.y[model.output_names.index("energy.strain")]],
+        )
+        positions = ca.MX.sym("q", n - 1)
+        state = ca.vertcat(0.0, positions, Omega_s, ca.MX.zeros(n - 1))
+        hessian = ca.Function("k", [positions], [ca.hessian(strain(state, 0.0, p), positions)[0]])
+        stiffness = np.array(hessian(q_eq))
     stiffness = 0.5 * (stiffness + stiffness.T)
     lowest = float(np.linalg.eigvalsh(stiffness).min())
     if lowest <= 0:
@@ -362,14 +367,15 @@ class _Scaling:
     torque: float  # the torque represented by u = 1
 
 
-def _scaling(model: Model, problem: SpinupProblem) -> _Scaling:
+def _scaling(model: Model, Omega_s: float, T: float, torque_max: float) -> _Scaling:
+    """Nominals: the model's for the beam, Ω_s·T and Ω_s for the hub angle and rate."""
     n = len(model.states) // 2
     nominal = np.array([v.nominal for v in model.states], dtype=float)
-    nominal[0] = max(problem.Omega_s * problem.T, 1.0)
-    nominal[n] = problem.Omega_s
+    nominal[0] = max(Omega_s * T, 1.0)
+    nominal[n] = Omega_s
     mass, _ = model.info["mechanics"](np.zeros(n), np.zeros(n), 0.0, model.parameter_values())
     diagonal = np.abs(np.diag(np.array(mass)))
-    return _Scaling(nominal, diagonal * nominal[n:], n, problem.torque_max)
+    return _Scaling(nominal, diagonal * nominal[n:], n, torque_max)
 
 
 def _collocation_interval(
@@ -529,7 +535,7 @@ def solve_spinup(
     problem.check_feasible()
     model = model or problem.model()
     measure = residual_measure(model, problem.Omega_s, problem.residual)
-    scaling = _scaling(model, problem)
+    scaling = _scaling(model, problem.Omega_s, problem.T, problem.torque_max)
     n, N = scaling.n_positions, transcription.intervals
     nx = 2 * n
     fractions = np.linspace(0.0, 1.0, N + 1)
@@ -538,7 +544,7 @@ def solve_spinup(
     # warm start from Kane's profile over the longest allowed time
     torque_guess, states_guess = _warm_start(model, problem, problem.T * fractions)
     kane_run = simulate_torque(
-        model, lambda t: kane_torque(t, problem), problem.T, problem.T / (8 * N)
+        model, lambda t: kane_torque(t, problem), problem.T, communication_step(problem.T, N, 0.01)
     )
     kane_energy = measure.energy(np.array([kane_run[name][-1] for name in model.state_names]))
     energy_reference = max(kane_energy, 1e-12)
@@ -663,10 +669,7 @@ def predict(
 ) -> np.ndarray:
     """States at the nodes of ``mesh`` under a given piecewise-linear torque, by the same
     collocation equations the optimiser uses (to measure their error on finer meshes)."""
-    problem = SpinupProblem(
-        T=float(mesh[-1]), Omega_s=Omega_s, torque_max=torque_max, hub_inertia=1.0
-    )
-    scaling = _scaling(model, problem)
+    scaling = _scaling(model, Omega_s, float(mesh[-1]), torque_max)
     n, N, d = scaling.n_positions, mesh.size - 1, transcription.degree
     interval = _collocation_interval(model, scaling, transcription)
     h = np.diff(mesh) / mesh[-1]
@@ -786,13 +789,11 @@ def compare_profiles(
     on; another formulation shows what a design is worth on a different model)."""
     problem = result.problem
     evaluation = on or problem
-    model = evaluation.model() if on is not None else None
-    model = model or problem.model()
-    measure = (
-        residual_measure(model, evaluation.Omega_s, evaluation.residual)
-        if on is not None
-        else result.measure
-    )
+    model = evaluation.model()
+    if on is None:
+        measure = result.measure
+    else:
+        measure = residual_measure(model, evaluation.Omega_s, evaluation.residual)
     unit = build_spinup_unit(evaluation, cache_dir=cache_dir, model=model)
     T = result.T
     step = communication_step(T, result.mesh.size - 1, largest_step)
