@@ -22,6 +22,7 @@ from fmubeam.fmu import (
     build_fmu,
     fmi_headers_dir,
     generate_unit_sources,
+    units,
 )
 from fmubeam.model import Model, Variable
 from fmubeam.simulate import simulate
@@ -218,3 +219,27 @@ def test_small_beam_unit_is_valid_and_runs(fmu_cache_dir: Path) -> None:
     for fmi_type in ("CoSimulation", "ModelExchange"):
         result = simulate(path, stop_time=1.0, output_interval=0.05, fmi_type=fmi_type)
         assert np.all(np.isfinite(result["tip.v"]))
+
+
+@pytest.mark.parametrize(
+    ("unit", "exponents"),
+    [
+        ("N.m", {"kg": 1, "m": 2, "s": -2}),
+        ("kg.m2/s", {"kg": 1, "m": 2, "s": -1}),
+        ("rad/s2", {"rad": 1, "s": -2}),
+        ("1/s", {"s": -1}),
+        ("J", {"kg": 1, "m": 2, "s": -2}),
+        ("furlong", None),
+    ],
+)
+def test_base_unit_exponents(unit: str, exponents: dict | None) -> None:
+    assert units.base_unit_exponents(unit) == exponents
+
+
+@pytest.mark.parametrize(
+    ("unit", "derivative"),
+    [("m", "m/s"), ("rad/s", "rad/s2"), ("m/s2", "m/s3"), ("", "1/s"), ("N/m", "N/m.s")],
+)
+def test_derivative_units(unit: str, derivative: str) -> None:
+    assert units.derivative_unit(unit) == derivative
+    assert units.base_unit_exponents(derivative) is not None
