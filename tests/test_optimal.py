@@ -13,6 +13,7 @@ from fmubeam.optimal import (
     Transcription,
     compare_profiles,
     predict,
+    residual_measure,
     solve_spinup,
 )
 from fmubeam.optimal_cli import add_optimize_parser
@@ -111,6 +112,23 @@ def test_minimum_time_meets_the_residual_bound(small_model):
     assert problem.least_time <= result.T < SMALL.T
     assert result.residual_energy <= bound * (1 + 1e-4)
     assert result.peak_torque <= SMALL.torque_max * (1 + 1e-6)
+
+
+def test_residual_measures_about_the_spinning_equilibrium(small_model):
+    """Kane's stretch at 4 rad/s is ρAΩ²L³/(3EA) at the tip for one rod mode (close to it);
+    the effective stiffness adds centrifugal stiffening to the elastic one. Conventional
+    above its first bending frequency (3.8 rad/s) has an indefinite effective stiffness."""
+    effective = residual_measure(small_model, 4.0, "effective")
+    elastic = residual_measure(small_model, 4.0, "elastic")
+    stretch = 1.2 * 16 * 10.0**3 / (3 * 2.8e7)
+    assert effective.q_eq[0] == pytest.approx(stretch, rel=0.05)
+    assert np.allclose(effective.q_eq[1:], 0.0, atol=1e-12)
+    assert effective.tip_eq == pytest.approx(0.0, abs=1e-12)
+    assert np.all(np.diag(effective.stiffness)[1:] > np.diag(elastic.stiffness)[1:])
+    conventional = SpinupProblem(formulation="conventional", inplane_modes=2).model()
+    with pytest.raises(OptimalControlError, match="not positive definite"):
+        residual_measure(conventional, 4.0, "effective")
+    assert np.all(np.linalg.eigvalsh(residual_measure(conventional, 4.0, "elastic").stiffness) > 0)
 
 
 def test_too_small_torque_bound_fails_before_ipopt():
