@@ -428,6 +428,7 @@ class AndersonSolver:
     iterate is the combination of G values that minimises the linearised residual. It
     converges where plain fixed-point iteration diverges (strong coupling, a large
     appendage-to-bus inertia ratio) and solves a linear coupling in at most dim+1 steps.
+    ``history=0`` is plain (relaxed) fixed-point iteration, Y ← Y + relaxation·(G(Y) − Y).
     """
 
     def __init__(self, first_relaxation: float = 1.0, history: int = 10) -> None:
@@ -440,7 +441,7 @@ class AndersonSolver:
         residual = mapped - guess
         self._residuals.append(residual)
         self._values.append(mapped)
-        if len(self._residuals) == 1:
+        if len(self._residuals) == 1 or self.history == 0:
             return guess + self.first_relaxation * residual
         start = max(0, len(self._residuals) - 1 - self.history)
         residual_differences = np.column_stack(
@@ -565,11 +566,14 @@ class CoSimulation:
         order: Sequence[str] | None = None,
         tolerance: float = 1e-10,
         max_iterations: int = 30,
+        acceleration: str = "anderson",
         consistent_outputs: bool = False,
         record: dict[str, Sequence[str]] | None = None,
     ) -> np.ndarray:
         """Step the system to ``stop_time``; returns the recorded values per macro step.
 
+        The iterative method solves each step's coupling with ``acceleration="anderson"``
+        (default) or by plain substitution, ``"fixed-point"``.
         ``consistent_outputs=True`` solves the algebraic loops of direct feedthrough at
         every communication point of the Jacobi and Gauss-Seidel methods (no step is
         repeated); without it, outputs read after a step still reflect that step's inputs,
@@ -585,6 +589,11 @@ class CoSimulation:
         method = method or system.method
         extrapolation = extrapolation or system.extrapolation
         _check_method(method, extrapolation)
+        if acceleration not in ("anderson", "fixed-point"):
+            raise ValueError(
+                f"acceleration must be 'anderson' or 'fixed-point', not {acceleration!r}"
+            )
+        self._history = 10 if acceleration == "anderson" else 0
         if not (step_size > 0 and math.isfinite(step_size)):
             raise ValueError(f"step_size must be > 0, got {step_size!r}")
         order = list(order) if order is not None else list(self.units)
@@ -700,7 +709,7 @@ class CoSimulation:
         """One strongly coupled macro step with state rollback: end values, iterations."""
         guess = 2 * current - previous if extrapolation == "linear" else current.copy()
         saved = {name: unit.instance.getFMUstate() for name, unit in self.units.items()}
-        solver = AndersonSolver()
+        solver = AndersonSolver(history=self._history)
         try:
             for iteration in range(1, max_iterations + 1):
                 if iteration > 1:
@@ -751,6 +760,7 @@ def cosimulate(
     order: Sequence[str] | None = None,
     tolerance: float = 1e-10,
     max_iterations: int = 30,
+    acceleration: str = "anderson",
     consistent_outputs: bool = False,
 ) -> np.ndarray:
     """Co-simulate a :class:`System` (or an .ssp file) and return the recorded result.
@@ -768,6 +778,153 @@ def cosimulate(
             order=order,
             tolerance=tolerance,
             max_iterations=max_iterations,
+            acceleration=acceleration,
             consistent_outputs=consistent_outputs,
             record=record,
         )
+
+
+# -- results: CSV and figures --------------------------------------------------------------
+
+
+def write_csv(result: np.ndarray, path: str | os.PathLike) -> Path:
+    """Write a co-simulation result (one column per recorded variable) as CSV."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    names = list(result.dtype.names)
+    columns = np.column_stack([result[name].astype(float) for name in names])
+    np.savetxt(path, columns, delimiter=",", header=",".join(names), comments="", fmt="%.12g")
+    return path
+
+
+def _columns_ending(result: np.ndarray, *suffixes: str) -> list[str]:
+    return [name for name in result.dtype.names if name.endswith(suffixes)]
+
+
+def plot_result(result: np.ndarray, path: str | os.PathLike, title: str = "") -> Path:
+    """Attitude and rate, appendage tip deflections, wheel speed and torque (those present)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [
+        ("attitude (rad)", _columns_ending(result, "bus.theta", "hub.theta")),
+        ("rate (rad/s)", _columns_ending(result, "bus.omega", "hub.omega")),
+        ("tip deflection (m)", _columns_ending(result, "tip.v")),
+        ("wheel speed (rad/s)", _columns_ending(result, "wheel.speed")),
+        ("wheel torque (N·m)", _columns_ending(result, "wheel.torque", "torque.bus")),
+    ]
+    panels = [(label, names) for label, names in panels if names]
+    if not panels:
+        panels = [("outputs", [n for n in result.dtype.names if n not in ("time", "iterations")])]
+    figure, axes = plt.subplots(len(panels), 1, figsize=(8, 2.1 * len(panels) + 0.6), sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, (label, names) in zip(axes, panels, strict=True):
+        for name in names:
+            ax.plot(result["time"], result[name], label=name)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("time (s)")
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+# -- command line: ``fmubeam cosim SYSTEM`` ------------------------------------------------
+
+BUILT_IN_SYSTEMS = ("slew", "slew-monolithic", "spinup")
+
+
+def built_in_system(name: str) -> System:
+    """A study of :mod:`fmubeam.spacecraft` by name (units built or taken from the cache)."""
+    from . import spacecraft
+
+    if name == "spinup":
+        return spacecraft.spinup_system(spacecraft.build_units(appendages=1), stop_time=10.0)
+    units = spacecraft.build_units(appendages=2)
+    if name == "slew":
+        return spacecraft.slew_system(units)
+    if name == "slew-monolithic":
+        return spacecraft.monolithic_slew_system(units)
+    raise ValueError(f"unknown system {name!r}: give an .ssp file or one of {BUILT_IN_SYSTEMS}")
+
+
+def add_cosim_parser(subparsers):
+    """Register ``cosim`` on an ``argparse`` subparsers object."""
+    parser = subparsers.add_parser(
+        "cosim",
+        help="co-simulate a system of units (an .ssp file or a built-in study)",
+        description="Co-simulate the units of an SSP file with a fixed-step master and write "
+        "the result (result.csv) and figures (cosim.png) to the output folder.",
+    )
+    parser.add_argument(
+        "system", help=f".ssp file, or a built-in study: {', '.join(BUILT_IN_SYSTEMS)}"
+    )
+    parser.add_argument("--method", choices=METHODS, help="coupling (default: the system's)")
+    parser.add_argument("--extrapolation", choices=EXTRAPOLATIONS, help="input extrapolation")
+    parser.add_argument(
+        "--acceleration",
+        choices=("anderson", "fixed-point"),
+        default="anderson",
+        help="iterative coupling: Anderson acceleration or plain substitution",
+    )
+    parser.add_argument("--step", type=float, help="macro step, s (default: the system's)")
+    parser.add_argument("--stop-time", type=float, help="stop time, s (default: the system's)")
+    parser.add_argument(
+        "--tolerance",
+        type=float,
+        default=1e-10,
+        help="iterative coupling: relative residual tolerance (1e-10)",
+    )
+    parser.add_argument("-o", "--output", default="cosim-out", help="output folder")
+    parser.set_defaults(handler=cosim_command)
+    return parser
+
+
+def cosim_command(args) -> int:
+    """Run ``fmubeam cosim``: returns the exit status."""
+    import time
+
+    output = Path(args.output)
+    output.mkdir(parents=True, exist_ok=True)
+    if str(args.system) in BUILT_IN_SYSTEMS:
+        system = built_in_system(args.system)
+        ssp_path = write_ssp(system, output / f"{system.name}.ssp")
+        print(f"wrote {ssp_path}")
+    elif Path(args.system).is_file():
+        system = read_ssp(args.system, output / "units")
+    else:
+        print(f"fmubeam cosim: no such file or built-in system: {args.system}")
+        return 2
+    started = time.perf_counter()
+    try:
+        with CoSimulation(system) as master:
+            result = master.run(
+                args.stop_time,
+                args.step,
+                args.method,
+                args.extrapolation,
+                tolerance=args.tolerance,
+                acceleration=args.acceleration,
+            )
+            statistics = master.statistics
+    except CoSimulationError as error:
+        print(f"fmubeam cosim: {error}")
+        return 1
+    elapsed = time.perf_counter() - started
+    csv_path = write_csv(result, output / "result.csv")
+    figure = plot_result(result, output / "cosim.png", title=system.description or system.name)
+    print(
+        f"{system.name}: {statistics.macro_steps} macro steps, {statistics.unit_steps} unit "
+        f"steps, {statistics.iterations} coupling iterations, "
+        f"{statistics.unconverged_steps} unconverged, {elapsed:.2f} s"
+    )
+    print(f"wrote {csv_path} and {figure}")
+    return 0

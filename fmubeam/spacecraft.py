@@ -336,7 +336,8 @@ def wheel_model(
 ) -> Model:
     """Reaction wheel on the bus axis; state: absolute wheel rate Ω_w (inertial).
 
-    Motor torque τ_m = smooth clip of the command into [−τ_max·g₋, τ_max·g₊], where
+    The command is the torque wanted on the bus, so the motor drives the wheel with the
+    opposite torque: τ_m = smooth clip of −command into [−τ_max·g₋, τ_max·g₊], where
     g± = ½(1 + tanh((s_max − 3b ∓ s)/b)), b = 1 % of s_max, fades the torque that would
     drive the wheel speed s = Ω_w − ω_bus past ±s_max (g = 0.25 % at the limit). Friction
     f = c·s + τ_c·tanh(s/s_c). J_w Ω̇_w = τ_m − f and the bus feels −(τ_m − f), so
@@ -353,7 +354,7 @@ def wheel_model(
     fade_start = speed_max - 3 * band
     upper = torque_max * 0.5 * (1 + ca.tanh((fade_start - speed) / band))
     lower = -torque_max * 0.5 * (1 + ca.tanh((fade_start + speed) / band))
-    motor = smooth_clip(command, lower, upper)
+    motor = smooth_clip(-command, lower, upper)
     friction = c_viscous * speed + tau_coulomb * ca.tanh(speed / speed_coulomb)
     net = motor - friction
 
@@ -397,7 +398,7 @@ def wheel_model(
         ],
         outputs=[
             (Variable("torque.bus", unit="N.m", description="reaction torque on the bus"), -net),
-            (Variable("wheel.torque", unit="N.m", description="motor torque delivered"), motor),
+            (Variable("wheel.torque", unit="N.m", description="motor torque on the wheel"), motor),
             (Variable("wheel.speed", unit="rad/s", description="speed relative to the bus"), speed),
             (
                 Variable("wheel.H", unit="kg.m2/s", description="wheel angular momentum"),

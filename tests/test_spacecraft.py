@@ -225,6 +225,7 @@ def test_rate_mode_controller_holds_the_reference_rate(bus_fmu, cache):
 
 
 def test_wheel_spins_up_under_a_constant_command(wheel_fmu):
+    """The command is the torque wanted on the bus: the wheel turns the other way."""
     inertia, command = 0.5, 0.2
     result = simulate(
         wheel_fmu,
@@ -233,11 +234,11 @@ def test_wheel_spins_up_under_a_constant_command(wheel_fmu):
         output_interval=0.5,
     )
     delivered = 10.0 * math.tanh(command / 10.0)  # the smooth torque limit, nearly linear
-    np.testing.assert_allclose(result["wheel.torque"], delivered, rtol=1e-6)
+    np.testing.assert_allclose(result["torque.bus"], delivered, rtol=1e-6)
+    np.testing.assert_allclose(result["wheel.torque"], -delivered, rtol=1e-6)
     np.testing.assert_allclose(
-        result["wheel.Omega"], delivered * result["time"] / inertia, rtol=1e-6, atol=1e-12
+        result["wheel.Omega"], -delivered * result["time"] / inertia, rtol=1e-6, atol=1e-12
     )
-    np.testing.assert_allclose(result["torque.bus"], -delivered, rtol=1e-6)
 
 
 def test_wheel_viscous_decay_and_limits(wheel_fmu):
@@ -252,7 +253,7 @@ def test_wheel_viscous_decay_and_limits(wheel_fmu):
     )
     saturated = simulate(
         wheel_fmu,
-        start_values={"torque.command": 50.0, "wheel.viscous": 0.0},
+        start_values={"torque.command": -50.0, "wheel.viscous": 0.0},
         stop_time=60.0,
         output_interval=0.5,
     )
@@ -294,7 +295,7 @@ def test_wheel_takes_momentum_from_the_bus(bus_fmu, wheel_fmu):
     total = result["bus.bus.H"] + result["wheel.wheel.H"]
     # Exact in each unit; the exchange adds the coupling error (friction varies in a step).
     assert np.abs(total).max() < 5e-6 * np.abs(result["wheel.wheel.H"]).max()
-    assert result["wheel.wheel.H"][-1] > 0.9 * command * 20.0  # friction takes a little
+    assert result["wheel.wheel.H"][-1] < -0.9 * command * 20.0  # friction takes a little
     assert result["bus.bus.omega"][-1] == pytest.approx(
         -result["wheel.wheel.H"][-1] / bus_inertia, rel=1e-5
     )
