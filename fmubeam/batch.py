@@ -73,6 +73,7 @@ STATUS_COLUMNS = ("status", "message", "end_time", "wall_time", "cpu_time", "wor
 TEXT_COLUMNS = ("key", "unit", "status", "message", "worker")
 OK = "ok"
 FAILED = "failed"
+CHECK_BLOCK = 64  # communication steps between checks of the outputs (finite, in bounds)
 CRASH_MESSAGE = "the worker process crashed on this run (rerun alone, it crashed again)"
 
 
@@ -303,31 +304,55 @@ class UnitSession:
         get_real = instance.fmi2GetReal
         do_step = instance.fmi2DoStep
         component = instance.component
+        checked = 0  # rows before this one passed the checks (done in blocks: cheaper)
+
+        def check(rows: int) -> None:
+            block = history[checked:rows]
+            bad = ~np.isfinite(block).all(axis=1)
+            if bound_columns.size:
+                bad |= (np.abs(block[:, bound_columns]) > bound_limits).any(axis=1)
+            if bad.any():
+                k = checked + int(np.argmax(bad))
+                self._refuse(history[k], float(times[k]), recorded, settings.bounds,
+                             bound_columns)  # fmt: skip
+
         for k in range(times.size):
             if k > 0:
                 try:
                     do_step(component, times[k - 1], times[k] - times[k - 1], fmi2True)
                 except FMICallException as error:
+                    check(k)
                     raise RunFailed(
                         f"step from t = {times[k - 1]:g} s failed: {self._explain(error)}",
                         float(times[k - 1]),
                     ) from None
             get_real(component, references, count, buffer)
             history[k] = values
-            if not np.all(np.isfinite(values)):
-                bad = recorded[int(np.flatnonzero(~np.isfinite(values))[0])]
-                raise RunFailed(f"{bad} is not finite at t = {times[k]:g} s", float(times[k]))
-            if bound_columns.size:
-                excess = np.abs(values[bound_columns]) > bound_limits
-                if excess.any():
-                    i = int(np.flatnonzero(excess)[0])
-                    name, limit = settings.bounds[i]
-                    raise RunFailed(
-                        f"diverged: |{name}| = {abs(values[bound_columns[i]]):.4g} exceeds the "
-                        f"bound {limit:g} at t = {times[k]:g} s",
-                        float(times[k]),
-                    )
+            if k - checked >= CHECK_BLOCK:
+                check(k + 1)
+                checked = k + 1
+        check(times.size)
         return self._summarise(history, column, times, parameters, settings), float(times[-1])
+
+    @staticmethod
+    def _refuse(
+        values: np.ndarray,
+        at_time: float,
+        recorded: list[str],
+        bounds: tuple[tuple[str, float], ...],
+        bound_columns: np.ndarray,
+    ) -> None:
+        """Raise RunFailed for a row with a non-finite value or a value past its bound."""
+        if not np.all(np.isfinite(values)):
+            bad = recorded[int(np.flatnonzero(~np.isfinite(values))[0])]
+            raise RunFailed(f"{bad} is not finite at t = {at_time:g} s", at_time)
+        for (name, limit), index in zip(bounds, bound_columns, strict=True):
+            if abs(values[index]) > limit:
+                raise RunFailed(
+                    f"diverged: |{name}| = {abs(values[index]):.4g} exceeds the bound "
+                    f"{limit:g} at t = {at_time:g} s",
+                    at_time,
+                )
 
     def _summarise(
         self,
