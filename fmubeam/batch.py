@@ -943,6 +943,9 @@ def plot_sweep(
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     shades = sorted({g[1:] for g in groups})
     cmap = plt.get_cmap("viridis")
+    scale = matplotlib.colors.Normalize(0, max(1, len(shades) - 1))
+    if len(others) == 1:  # colour by the value itself, with a colour bar
+        scale = matplotlib.colors.Normalize(shades[0][0], shades[-1][0])
     figure, axes = plt.subplots(figsize=(7.0, 4.5), layout="constrained")
     for (unit, *rest), members in groups.items():
         members = sorted(members, key=lambda r: r[x])
@@ -950,7 +953,8 @@ def plot_sweep(
         ys = np.array([r[y] if r["status"] == OK else math.nan for r in members], dtype=float)
         u = units.index(unit)
         if others:
-            colour = cmap(shades.index(tuple(rest)) / max(1, len(shades) - 1))
+            shade = rest[0] if len(others) == 1 else shades.index(tuple(rest))
+            colour = cmap(scale(shade))
             style = styles[u % len(styles)]
             label = unit if tuple(rest) == shades[0] else None
         else:
@@ -960,8 +964,11 @@ def plot_sweep(
         if failed.size:
             axes.plot(failed, np.zeros(failed.size), "x", color="red", clip_on=False,
                       transform=axes.get_xaxis_transform())  # fmt: skip
-    if others:
-        axes.set_title(f"one colour per value of {', '.join(others)} (viridis, low to high)",
+    if len(others) == 1:
+        bar = figure.colorbar(matplotlib.cm.ScalarMappable(scale, cmap), ax=axes)
+        bar.set_label(others[0])
+    elif others:
+        axes.set_title(f"one colour per combination of {', '.join(others)} (low to high)",
                        fontsize=9)  # fmt: skip
     ok_values = np.array([r[y] for r in rows if r["status"] == OK and r[y] == r[y]], dtype=float)
     if ok_values.size and ok_values.min() > 0 and ok_values.max() / ok_values.min() > 1e3:
