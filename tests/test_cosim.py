@@ -170,3 +170,50 @@ def test_statistics_count_repeated_steps(units):
     assert statistics.iterations == int(result["iterations"][1:].sum())
     assert statistics.unit_steps == 2 * statistics.iterations
     assert statistics.unconverged_steps == 0
+
+
+@pytest.fixture(scope="module")
+def craft_units(fmu_cache_dir) -> dict:
+    cache = os.environ.get("FMUBEAM_CACHE") or fmu_cache_dir
+    return spacecraft.build_units(appendages=2, cache_dir=cache)
+
+
+def test_slew_with_two_appendages_matches_the_monolithic_unit(craft_units):
+    """Two symmetric beams co-simulated = one beam with doubled ρA and EI on a free hub."""
+    options = dict(stop_time=20.0, step_size=0.05, method="iterative")
+    split = cosimulate(spacecraft.slew_system(craft_units, **options_without(options)), **options)
+    whole = cosimulate(
+        spacecraft.monolithic_slew_system(craft_units, **options_without(options)), **options
+    )
+    np.testing.assert_array_equal(split["appendage_a.tip.v"], split["appendage_b.tip.v"])
+    assert np.abs(split["bus.bus.theta"] - whole["craft.hub.theta"]).max() < 1e-4
+    tip_range = np.ptp(whole["craft.tip.v"])
+    # Both runs carry the coupling error of a 0.05 s step on a 0.5 s vibration.
+    assert np.abs(split["appendage_a.tip.v"] - whole["craft.tip.v"]).max() < 0.1 * tip_range
+    assert np.abs(split["wheel.wheel.speed"] - whole["wheel.wheel.speed"]).max() < 0.1
+    assert split["bus.bus.omega"].max() < 0.05  # the controller's rate limit
+    assert split["bus.bus.theta"][-1] == pytest.approx(0.5, abs=0.02)
+
+
+def options_without(options: dict) -> dict:
+    return {"stop_time": options["stop_time"], "step_size": options["step_size"]}
+
+
+def test_cosim_command_writes_csv_and_figure(units, monolithic, tmp_path):
+    import argparse
+
+    from fmubeam.cosim import add_cosim_parser
+
+    ssp = write_ssp(spacecraft.spinup_system(units, TORQUE, 0.5, 0.01), tmp_path / "spin.ssp")
+    parser = argparse.ArgumentParser(prog="fmubeam")
+    add_cosim_parser(parser.add_subparsers())
+    output = tmp_path / "out"
+    args = parser.parse_args(["cosim", str(ssp), "--method", "gauss-seidel", "-o", str(output)])
+    assert args.handler(args) == 0
+    table = np.genfromtxt(output / "result.csv", delimiter=",", names=True)
+    assert len(table) == 51
+    expected = monolithic["hub.omega"][round(0.5 / REFERENCE_INTERVAL)]
+    assert table["busbusomega"][-1] == pytest.approx(expected, rel=0.02)
+    assert (output / "cosim.png").stat().st_size > 10_000
+    missing = parser.parse_args(["cosim", str(tmp_path / "none.ssp"), "-o", str(output)])
+    assert missing.handler(missing) == 2
