@@ -24,7 +24,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
-from fmubeam.batch import RunSettings, UnitSession, build_units, plot_sweep, sweep
+from fmubeam.batch import RunSettings, UnitSession, build_units, grid_points, plot_sweep, sweep
 
 RESULTS = Path(__file__).parent / "results"
 STOP = 30.0
@@ -181,10 +181,22 @@ def main() -> int:
 
     print("scaling, the first 200 runs (every T_s for the first 8 Ω_s):")
     small = {"spinup.Omega_s": list(omegas[:8]), "spinup.T_s": list(spinup_times)}
+    started, cpu_started = time.perf_counter(), time.process_time()
+    for point in grid_points(small):
+        fmpy.simulate_fmu(str(units["kane"]), start_values=point, stop_time=STOP,
+                          output_interval=options["output_interval"], output=OUTPUTS)  # fmt: skip
+    naive_wall, naive_cpu = time.perf_counter() - started, time.process_time() - cpu_started
+    print(f"  fmpy.simulate_fmu loop: {len(grid_points(small))} runs in {naive_wall:.2f} s "
+          f"(CPU {naive_cpu:.2f} s), load average {os.getloadavg()[0]:.1f}")  # fmt: skip
+    records.append({"measurement": "scaling_naive_loop_wall_time", "setting": "",
+                    "value": naive_wall, "unit": "s"})  # fmt: skip
+    records.append({"measurement": "scaling_naive_loop_cpu_time", "setting": "",
+                    "value": naive_cpu, "unit": "s"})  # fmt: skip
     _, in_process = timed_sweep(units, small, records, "scaling_in_process", workers=1,
                                 **options)  # fmt: skip
     _, pool_2 = timed_sweep(units, small, records, "scaling_pool_2", workers=2, **options)
-    print(f"  speed-up 1 -> 2 workers: {in_process / pool_2:.2f}")
+    print(f"  speed-up 1 -> 2 workers: {in_process / pool_2:.2f}; "
+          f"fmpy.simulate_fmu loop / in-process sweep: {naive_wall / in_process:.2f}")
     records.append({"measurement": "speedup_1_to_2_workers", "setting": "200 runs",
                     "value": in_process / pool_2, "unit": ""})  # fmt: skip
 
