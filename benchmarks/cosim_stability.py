@@ -4,10 +4,11 @@ The system is the spin-up of tests/test_cosim.py: a rigid bus and one flexible a
 (Kane's beam, rigid inertia 400 kg·m² about the hub) under a constant torque that would
 bring the rigid system to 1 rad/s in 10 s. The bus inertia sets the ratio
 J_appendage / J_bus. For each method the macro step is lowered along a fixed ladder. A
-run is *stable* when it finishes and, at every communication point, its bus rate and tip
-deflection stay within half the range of those of the monolithic free-hub unit (an
-unstable coupling grows without bound; a stable but coarse one is merely inaccurate). It
-is *accurate* when the bus-rate error stays below 1 % of the rate range.
+run is *stable* when it finishes, its bus rate stays within half the rate range of the
+monolithic free-hub unit's and its tip deflection never exceeds twice the monolithic
+unit's largest (an unstable coupling grows without bound; a stable but coarse one is
+merely inaccurate, e.g. out of phase). It is *accurate* when the bus-rate error stays
+below 1 % of the rate range.
 
     /tmp/venv/bin/python benchmarks/cosim_stability.py           # the full map
     /tmp/venv/bin/python benchmarks/cosim_stability.py --quick   # three ratios
@@ -95,8 +96,8 @@ def run_once(
     index = np.round(result["time"] / REFERENCE_INTERVAL).astype(int)
     rate, tip = reference["hub.omega"][index], reference["tip.v"][index]
     rate_error = float(np.max(np.abs(result["bus.bus.omega"] - rate)) / np.ptp(rate))
-    tip_error = float(np.max(np.abs(result["appendage_a.tip.v"] - tip)) / np.ptp(tip))
-    stable = bool(np.isfinite(rate_error) and rate_error <= 0.5 and tip_error <= 0.5)
+    tip_growth = float(np.max(np.abs(result["appendage_a.tip.v"])) / np.max(np.abs(tip)))
+    stable = bool(np.isfinite(rate_error) and rate_error <= 0.5 and tip_growth <= 2.0)
     return stable, rate_error, iterations
 
 
