@@ -411,6 +411,7 @@ class RunFailed(Exception):
 
 
 _sessions: dict[str, UnitSession] = {}
+_cleanup_registered_in: int | None = None  # pid of the process that registered the cleanup
 
 
 def _close_sessions() -> None:
@@ -419,13 +420,19 @@ def _close_sessions() -> None:
         session.close()
 
 
-# Worker processes of a pool leave through os._exit, which skips atexit: register both.
-atexit.register(_close_sessions)
-multiprocessing.util.Finalize(None, _close_sessions, exitpriority=10)
+# A forked worker must not close (and delete) the sessions of its parent.
+os.register_at_fork(after_in_child=_sessions.clear)
 
 
 def session_for(fmu_path: str) -> UnitSession:
     """This process's session of a unit, created (extracted) at first use."""
+    global _cleanup_registered_in
+    if _cleanup_registered_in != os.getpid():
+        # Pool workers leave through os._exit, which skips atexit, and a forked child
+        # starts with an empty finalizer registry: register both here, in this process.
+        atexit.register(_close_sessions)
+        multiprocessing.util.Finalize(None, _close_sessions, exitpriority=10)
+        _cleanup_registered_in = os.getpid()
     session = _sessions.get(fmu_path)
     if session is None:
         session = _sessions[fmu_path] = UnitSession(fmu_path)
