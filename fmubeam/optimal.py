@@ -772,6 +772,7 @@ class Comparison:
     result: SpinupResult
     replays: list[Replay]
     formulation: str  # of the unit they were replayed on
+    measure: ResidualMeasure  # of the residual vibration, on that unit's model
     prediction_error: dict  # unit against the optimiser's prediction at the nodes
 
     def replay_named(self, name: str) -> Replay:
@@ -812,11 +813,11 @@ def compare_profiles(
         "tip.v": float(np.max(np.abs(optimal.tip_deflection[nodes] - result.tip_deflection))),
         "hub.omega": float(np.max(np.abs(optimal.hub_rate[nodes] - result.hub_rate))),
     }
-    return Comparison(result, replays, evaluation.formulation, error)
+    return Comparison(result, replays, evaluation.formulation, measure, error)
 
 
 def plot_comparison(comparison: Comparison, path: str | os.PathLike, title: str = "") -> Path:
-    """Torque, hub rate, tip deflection, and the residual vibration after T magnified."""
+    """Torque, hub rate, tip deflection, and the residual vibration energy after T."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -832,8 +833,8 @@ def plot_comparison(comparison: Comparison, path: str | os.PathLike, title: str 
         axes[1].plot(run.time, run.hub_rate, color=colour)
         axes[2].plot(run.time, run.tip_deflection, color=colour)
         after = run.time >= run.T
-        deviation = np.abs(run.tip_deflection[after] - result.measure.tip_eq)
-        axes[3].semilogy(run.time[after], np.maximum(1e3 * deviation, 1e-6), color=colour)
+        energy = np.maximum(comparison.measure.energy(run.states[:, after]), 1e-12)
+        axes[3].semilogy(run.time[after], energy, color=colour)
     if comparison.formulation == result.problem.formulation:
         axes[1].plot(result.mesh, result.hub_rate, "k.", markersize=3, label="prediction")
         axes[2].plot(result.mesh, result.tip_deflection, "k.", markersize=3)
@@ -844,7 +845,7 @@ def plot_comparison(comparison: Comparison, path: str | os.PathLike, title: str 
     axes[0].set_ylabel("hub.torque (N·m)")
     axes[1].set_ylabel("hub.omega (rad/s)")
     axes[2].set_ylabel("tip.v (m)")
-    axes[3].set_ylabel("|tip.v| after T (mm)")
+    axes[3].set_ylabel("residual energy (J)")
     axes[3].set_xlabel("time (s)")
     axes[0].legend(loc="upper right", fontsize=8)
     axes[0].set_title(

@@ -1,6 +1,7 @@
 """``fmubeam optimize SCENE``: design an optimal spin-up torque and replay it on the unit.
 
     fmubeam optimize kane_free_hub --hub-inertia 400 --T 15 --omega-s 4 --torque-max 500 -o out
+    python -m fmubeam.optimal_cli optimize ...       # the same, without fmubeam.cli
 
 SCENE is a scene file (or the name of one in ``models/``) giving the beam, the hub (J, R,
 Ω_s, T_s) and the modes; the options override them. Writes to DIR the optimal torque
@@ -15,23 +16,19 @@ import json
 import sys
 from pathlib import Path
 
-from .optimal import (
-    OptimalControlError,
-    SpinupProblem,
-    Transcription,
-    compare_profiles,
-    plot_comparison,
-    solve_spinup,
-)
+HELP = "optimal spin-up torque of a free hub (IPOPT), replayed on the unit"
 
 
 def add_optimize_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``optimize`` on an ``argparse`` subparsers object."""
-    parser = subparsers.add_parser(
-        "optimize",
-        help="optimal spin-up torque of a free hub (IPOPT), replayed on the unit",
-        description=__doc__.split("\n\n")[0],
-    )
+    parser = subparsers.add_parser("optimize", help=HELP, description=HELP)
+    optimize_arguments(parser)
+    parser.set_defaults(handler=optimize_command)
+    return parser
+
+
+def optimize_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments of ``optimize`` (cheap: nothing numerical is imported here)."""
     parser.add_argument("scene", help="scene file, or the name of one in models/")
     parser.add_argument("--T", type=float, help="spin-up time, s (default: the scene's T_s)")
     parser.add_argument("--omega-s", type=float, help="final spin rate, rad/s (scene's Omega_s)")
@@ -55,13 +52,13 @@ def add_optimize_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--replay-on", help="also replay on this formulation's unit")
     parser.add_argument("--no-replay", action="store_true", help="skip the unit replay")
     parser.add_argument("-o", "--output", default="optimize-out", help="output directory")
-    parser.add_argument("--quiet", action="store_true", help="no IPOPT iteration output")
-    parser.set_defaults(handler=optimize_command)
-    return parser
+    parser.add_argument("--ipopt-print-level", type=int, default=5, metavar="LEVEL",
+                        help="IPOPT output: 5 iterations and summary, 0 none")  # fmt: skip
 
 
-def problem_from_arguments(args: argparse.Namespace) -> SpinupProblem:
+def problem_from_arguments(args: argparse.Namespace):
     """The spin-up problem: the scene's beam, hub and modes, with the options applied."""
+    from .optimal import OptimalControlError, SpinupProblem
     from .scene import load_scene
 
     scene = load_scene(args.scene)
@@ -118,6 +115,14 @@ def print_table(rows) -> None:
 
 def optimize_command(args: argparse.Namespace) -> int:
     """Run ``fmubeam optimize``; returns the exit status (2 for an infeasible request)."""
+    from .optimal import (
+        OptimalControlError,
+        SpinupProblem,
+        Transcription,
+        compare_profiles,
+        plot_comparison,
+        solve_spinup,
+    )
     from .scene import SceneError
 
     output = Path(args.output)
@@ -128,7 +133,7 @@ def optimize_command(args: argparse.Namespace) -> int:
             intervals=args.intervals,
             degree=args.degree,
             scheme=args.scheme,
-            print_level=0 if args.quiet else 5,
+            print_level=0 if getattr(args, "quiet", False) else args.ipopt_print_level,
         )
         result = solve_spinup(problem, transcription)
     except (OptimalControlError, SceneError, ValueError) as error:
@@ -184,6 +189,7 @@ def optimize_command(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Stand-alone entry point: ``python -m fmubeam.optimal_cli optimize SCENE ...``."""
     parser = argparse.ArgumentParser(prog="fmubeam")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no IPOPT output")
     add_optimize_parser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
     return args.handler(args)

@@ -161,7 +161,7 @@ def test_command_writes_torque_and_summary(capsys, tmp_path):
     add_optimize_parser(parser.add_subparsers(dest="command"))
     args = parser.parse_args(
         ["optimize", "kane_free_hub", "--hub-inertia", "400", "--T", "5", "--modes", "2",
-         "--axial-modes", "1", "--intervals", "20", "--quiet", "--no-replay",
+         "--axial-modes", "1", "--intervals", "20", "--ipopt-print-level", "0", "--no-replay",
          "-o", str(tmp_path)]
     )  # fmt: skip
     assert args.handler(args) == 0
