@@ -1,0 +1,292 @@
+"""Build and run cost of the units: cold and cached builds, run time, per-step overhead.
+
+    python benchmarks/fmu_build.py            # every formulation, 2, 4 and 10 bending modes
+    python benchmarks/fmu_build.py --quick    # three formulations, 2 and 4 modes
+
+Writes benchmarks/results/fmu_build.{csv,md,png}. The per-step overhead of fmi2DoStep is
+measured in C, without Python: a driver loads the unit with dlopen and calls fmi2DoStep
+with one RK4 substep per step, and a second loop calls the generated right-hand side four
+times per step; the difference is what the FMI layer and the solver bookkeeping cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import platform
+import subprocess
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import fmpy
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from fmubeam import formulations  # noqa: E402
+from fmubeam.assembly import build_model  # noqa: E402
+from fmubeam.fmu import build_fmu, fmi_headers_dir  # noqa: E402
+from fmubeam.hub import HubMotion  # noqa: E402
+from fmubeam.modes import Modes  # noqa: E402
+from fmubeam.simulate import UnitRunner  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results"
+RADAU = {"solver.method": 2, "solver.rtol": 1e-8, "solver.atol": 1e-8}
+
+DRIVER = r"""
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment e, fmi2String n, fmi2Status s, fmi2String c,
+                   fmi2String m, ...) {
+    (void)e; (void)n; (void)c;
+    if (s != fmi2OK) fprintf(stderr, "%s\n", m);
+}
+
+static double now(void) {
+    struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
+int main(int argc, char **argv) {
+    /* argv: library, guid, resource uri, vr of solver.method, vr of solver.substeps, steps */
+    if (argc != 7) return 2;
+    void *lib = dlopen(argv[1], RTLD_NOW);
+    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 1; }
+    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(lib, "fmi2Instantiate");
+    fmi2SetIntegerTYPE *set_integer = (fmi2SetIntegerTYPE *)dlsym(lib, "fmi2SetInteger");
+    fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)dlsym(lib, "fmi2SetupExperiment");
+    fmi2EnterInitializationModeTYPE *enter =
+        (fmi2EnterInitializationModeTYPE *)dlsym(lib, "fmi2EnterInitializationMode");
+    fmi2ExitInitializationModeTYPE *leave =
+        (fmi2ExitInitializationModeTYPE *)dlsym(lib, "fmi2ExitInitializationMode");
+    fmi2DoStepTYPE *do_step = (fmi2DoStepTYPE *)dlsym(lib, "fmi2DoStep");
+    fmi2FreeInstanceTYPE *free_instance = (fmi2FreeInstanceTYPE *)dlsym(lib, "fmi2FreeInstance");
+    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = instantiate("bench", fmi2CoSimulation, argv[2], argv[3], &callbacks,
+                                  fmi2False, fmi2False);
+    if (!c) return 1;
+    fmi2ValueReference refs[2] = {(fmi2ValueReference)atoi(argv[4]),
+                                  (fmi2ValueReference)atoi(argv[5])};
+    fmi2Integer values[2] = {0, 1};
+    long steps = atol(argv[6]);
+    double h = 0.01;
+    if (set_integer(c, refs, 2, values) != fmi2OK) return 1;
+    if (setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK) return 1;
+    if (enter(c) != fmi2OK || leave(c) != fmi2OK) return 1;
+    double start = now();
+    for (long i = 0; i < steps; i++) {
+        if (do_step(c, i * h, h, fmi2True) != fmi2OK) return 1;
+    }
+    printf("%.9e\n", (now() - start) / steps);
+    free_instance(c);
+    return 0;
+}
+"""
+
+RHS_LOOP = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "model_equations.h"
+#define F(name) PREFIX##name
+#define G(p, name) F2(p, name)
+#define F2(p, name) p##name
+
+static double now(void) {
+    struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
+int main(int argc, char **argv) {
+    long calls = argc > 1 ? atol(argv[1]) : 100000;
+    casadi_real x[NX] = {0}, u[NU + 1] = {0}, p[NP] = {PARAMS}, xdot[NX], t = 1.0;
+    const casadi_real *arg[G(ODE, _SZ_ARG)] = {&t, x, u, p};
+    casadi_real *res[G(ODE, _SZ_RES)] = {xdot};
+    casadi_int iw[G(ODE, _SZ_IW) + 1];
+    casadi_real w[G(ODE, _SZ_W) + 1];
+    double start = now();
+    for (long i = 0; i < calls; i++) {
+        t = 1.0 + 1e-9 * i;
+        G(ODE, )(arg, res, iw, w, 0);
+    }
+    printf("%.9e\n", (now() - start) / calls + 0.0 * xdot[0]);
+    return 0;
+}
+"""
+
+
+def instruction_count(model) -> int:
+    """SX instructions of the mass matrix and forces: the bulk of what gcc compiles."""
+    return model.info["mechanics"].n_instructions()
+
+
+def time_runs(fmu: Path, repeats: int = 3) -> float:
+    """Best wall time of a 30 s Kane run through FMPy with a reused instance."""
+    with UnitRunner(fmu) as runner:
+        best = float("inf")
+        for _ in range(repeats):
+            start = time.perf_counter()
+            runner.simulate(start_values=RADAU, stop_time=30.0, output_interval=0.01)
+            best = min(best, time.perf_counter() - start)
+    return best
+
+
+def step_overhead(fmu: Path, model, workdir: Path) -> tuple[float, float]:
+    """(seconds per fmi2DoStep with one RK4 step, seconds per right-hand side call), in C."""
+    folder = workdir / fmu.stem
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder)
+    description = fmpy.read_model_description(str(folder))
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    library = next((folder / "binaries").rglob("*.so"))
+    driver = workdir / "driver"
+    (workdir / "driver.c").write_text(DRIVER)
+    subprocess.run(
+        [
+            "gcc",
+            "-O2",
+            "-std=gnu99",
+            f"-I{fmi_headers_dir()}",
+            str(workdir / "driver.c"),
+            "-o",
+            str(driver),
+            "-ldl",
+        ],
+        check=True,
+    )
+    steps = 20000
+    per_step = subprocess.run(
+        [
+            str(driver),
+            str(library),
+            description.guid,
+            (folder / "resources").as_uri(),
+            str(refs["solver.method"]),
+            str(refs["solver.substeps"]),
+            str(steps),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if per_step.returncode:
+        raise RuntimeError(f"step driver failed: {per_step.stderr}")
+    per_step = float(per_step.stdout)
+
+    identifier = description.coSimulation.modelIdentifier
+    sources = folder / "sources"
+    params = ", ".join(repr(v) for v in model.parameter_values())
+    loop = workdir / "rhs_loop"
+    (workdir / "rhs_loop.c").write_text(RHS_LOOP)
+    subprocess.run(
+        [
+            "gcc",
+            "-O2",
+            "-std=gnu99",
+            f"-I{sources}",
+            f"-DODE={identifier}_ode",
+            f"-DNX={len(model.states)}",
+            f"-DNU={len(model.inputs)}",
+            f"-DNP={len(model.parameters)}",
+            f"-DPARAMS={params}",
+            str(workdir / "rhs_loop.c"),
+            str(sources / "model_equations.c"),
+            "-o",
+            str(loop),
+            "-lm",
+        ],
+        check=True,
+    )
+    per_call = float(
+        subprocess.run([str(loop), "200000"], check=True, capture_output=True, text=True).stdout
+    )
+    return per_step, per_call
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="fewer formulations and modes")
+    args = parser.parse_args()
+    keys = ("kane", "hanagud_sarkar", "vigneron") if args.quick else formulations.KEYS
+    mode_counts = (2, 4) if args.quick else (2, 4, 10)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    rows = []
+    with tempfile.TemporaryDirectory() as cold_cache:
+        for key in keys:
+            for count in mode_counts:
+                axial = 3 if formulations.get(key).has_axial_field else 0
+                start = time.perf_counter()
+                model = build_model(key, hub=HubMotion(), modes=Modes(inplane=count, axial=axial))
+                derive = time.perf_counter() - start
+                start = time.perf_counter()
+                fmu = build_fmu(model, cache_dir=cold_cache, solver=RADAU)
+                cold = time.perf_counter() - start
+                start = time.perf_counter()
+                build_fmu(model, cache_dir=cold_cache, solver=RADAU)
+                cached = time.perf_counter() - start
+                run = time_runs(fmu)
+                rows.append(
+                    {
+                        "formulation": key,
+                        "bending modes": count,
+                        "axial modes": axial,
+                        "states": len(model.states),
+                        "instructions": instruction_count(model),
+                        "derive s": round(derive, 3),
+                        "cold build s": round(cold, 2),
+                        "cached build s": round(cached, 4),
+                        "run 30 s (Radau) s": round(run, 4),
+                    }
+                )
+                print(rows[-1], flush=True)
+        unit_model = build_model("vigneron", hub=HubMotion(), modes=Modes(inplane=4))
+        with tempfile.TemporaryDirectory() as workdir:
+            per_step, per_call = step_overhead(
+                build_fmu(unit_model, cache_dir=cold_cache), unit_model, Path(workdir)
+            )
+
+    with (RESULTS / "fmu_build.csv").open("w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    header = "| " + " | ".join(rows[0]) + " |\n|" + "---|" * len(rows[0]) + "\n"
+    table = header + "".join("| " + " | ".join(str(v) for v in r.values()) + " |\n" for r in rows)
+    overhead = per_step - 4 * per_call
+    summary = (
+        f"Machine: {platform.node()}, {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}\n\n{table}\n"
+        f"Per-step cost (vigneron, 4 modes, RK4 with one substep, in C): fmi2DoStep "
+        f"{per_step * 1e6:.2f} µs; right-hand side {per_call * 1e6:.3f} µs per call, "
+        f"4 calls {4 * per_call * 1e6:.2f} µs; overhead of the FMI layer and solver "
+        f"{overhead * 1e6:.2f} µs per step ({overhead / per_step:.0%}).\n"
+    )
+    (RESULTS / "fmu_build.md").write_text(summary)
+    print(summary)
+
+    figure, axis = plt.subplots(figsize=(7, 4.5))
+    for key in keys:
+        points = [r for r in rows if r["formulation"] == key]
+        axis.plot(
+            [r["bending modes"] for r in points],
+            [r["cold build s"] for r in points],
+            marker="o",
+            label=key,
+        )
+    axis.axhline(15.0, color="0.5", linestyle="--", linewidth=1)
+    axis.text(mode_counts[0], 15.3, "goal: 15 s", color="0.4", fontsize=8)
+    axis.set_xlabel("in-plane bending modes")
+    axis.set_ylabel("cold build time (s)")
+    axis.set_title("Unit build time, 2 cores (axial-field formulations with 3 axial modes)")
+    axis.legend(fontsize=8, ncol=2)
+    axis.grid(alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(RESULTS / "fmu_build.png", dpi=120)
+
+
+if __name__ == "__main__":
+    main()
