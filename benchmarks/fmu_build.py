@@ -24,14 +24,14 @@ import fmpy
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from fmubeam import formulations  # noqa: E402
-from fmubeam.assembly import build_model  # noqa: E402
-from fmubeam.fmu import build_fmu, fmi_headers_dir  # noqa: E402
-from fmubeam.hub import HubMotion  # noqa: E402
-from fmubeam.modes import Modes  # noqa: E402
-from fmubeam.simulate import UnitRunner  # noqa: E402
+from fmubeam import formulations
+from fmubeam.assembly import build_model
+from fmubeam.fmu import build_fmu, fmi_headers_dir
+from fmubeam.hub import HubMotion
+from fmubeam.modes import Modes
+from fmubeam.simulate import UnitRunner
 
 RESULTS = Path(__file__).parent / "results"
 RADAU = {"solver.method": 2, "solver.rtol": 1e-8, "solver.atol": 1e-8}
