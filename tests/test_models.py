@@ -223,3 +223,40 @@ def test_base_acceleration_gives_the_static_cantilever_deflection(key: str) -> N
     mass = KANE.rhoA * KANE.L
     assert outputs["root.force[2]"] == pytest.approx(-mass * 0.02, rel=1e-9)
     assert outputs["root.force[3]"] == pytest.approx(mass * 0.03, rel=1e-9)
+
+
+@pytest.mark.parametrize("key", ["kane", "hanagud_sarkar", "vigneron"])
+def test_torque_needed_matches_the_free_hub(key: str) -> None:
+    """The torque a prescribed hub needs along the motion of a free hub is the torque that
+    drove the free hub, and J θ̈ = τ + root moment: one set of equations, two views."""
+    modes = Modes(inplane=3, axial=2)
+    free = build_model(key, hub=HubMotion(kind="free", J=40.0), modes=modes)
+    driven = build_model(key, hub=HubMotion(kind="input", J=40.0), modes=modes)
+    rng = np.random.default_rng(7)
+    n = len(free.states) // 2  # θ, elastic coordinates; then their rates
+    for _ in range(3):
+        state = rng.normal(scale=0.02, size=2 * n)
+        torque = float(rng.normal(scale=50.0))
+        p_free = free.parameter_values()
+        derivative = np.array(free.ode_function(0.0, state, [torque], p_free)).ravel()
+        omega, alpha = state[n], derivative[n]
+        free_out = dict(
+            zip(
+                free.output_names,
+                np.array(free.output_function(0.0, state, [torque], p_free)).ravel(),
+                strict=True,
+            )
+        )
+        assert 40.0 * alpha == pytest.approx(torque + free_out["root.moment[3]"], rel=1e-9)
+        elastic = np.concatenate([state[1:n], state[n + 1 :], [state[0]]])
+        driven_out = dict(
+            zip(
+                driven.output_names,
+                np.array(
+                    driven.output_function(0.0, elastic, [omega, alpha], driven.parameter_values())
+                ).ravel(),
+                strict=True,
+            )
+        )
+        assert driven_out["hub.torque"] == pytest.approx(torque, rel=1e-9, abs=1e-9)
+        assert driven_out["tip.v"] == pytest.approx(free_out["tip.v"], rel=1e-12)
