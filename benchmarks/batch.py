@@ -147,8 +147,10 @@ def main() -> int:
     RESULTS.mkdir(parents=True, exist_ok=True)
     records: list[dict] = []
 
-    print(f"load average at the start: {os.getloadavg()[0]:.1f} (other work on the machine "
-          "slows the runs down and hides the speed-up of a second worker)")
+    print(
+        f"load average at the start: {os.getloadavg()[0]:.1f} (other work on the machine "
+        "slows the runs down and hides the speed-up of a second worker)"
+    )
     print(f"{platform.uname()}\nPython {sys.version.split()[0]}, fmpy {fmpy.__version__}, "
           f"{os.cpu_count()} cores, {dt.datetime.now(dt.UTC):%Y-%m-%d %H:%M} UTC")  # fmt: skip
     started = time.perf_counter()
@@ -195,8 +197,10 @@ def main() -> int:
     _, in_process = timed_sweep(units, small, records, "scaling_in_process", workers=1,
                                 **options)  # fmt: skip
     _, pool_2 = timed_sweep(units, small, records, "scaling_pool_2", workers=2, **options)
-    print(f"  speed-up 1 -> 2 workers: {in_process / pool_2:.2f}; "
-          f"fmpy.simulate_fmu loop / in-process sweep: {naive_wall / in_process:.2f}")
+    print(
+        f"  speed-up 1 -> 2 workers: {in_process / pool_2:.2f}; "
+        f"fmpy.simulate_fmu loop / in-process sweep: {naive_wall / in_process:.2f}"
+    )
     records.append({"measurement": "speedup_1_to_2_workers", "setting": "200 runs",
                     "value": in_process / pool_2, "unit": ""})  # fmt: skip
 

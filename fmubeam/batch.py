@@ -559,6 +559,7 @@ def _run_on_dask(
     chunk_of: dict[Any, Chunk] = {}
     completed = as_completed()
     try:
+
         def submit(chunk: Chunk) -> None:
             future = client.submit(run_chunk, chunk, settings, pure=False)
             chunk_of[future] = chunk
