@@ -1,0 +1,664 @@
+"""Run time against error for every formulation, solver and number of modes.
+
+Kane's spin-up beam at Ω_s = 4 and 10 rad/s, simulated to 30 s with a 0.01 s
+communication step. For every formulation × unit solver (RK4, DOPRI5, Radau5) × number of
+in-plane modes × step or tolerance:
+
+- error: the largest |tip.v − tip.v_reference| over the run, against the converged
+  geometrically exact reference (``error_ref``), and against a tight run of the same
+  equations (``error_solver``, the integration error alone);
+- run time: the unit driven by FMPy with a reused instance (``fmpy_s``) and the pure C
+  integration time of the ``fmi2DoStep`` loop (``c_s``), each the minimum of several
+  repeats.
+
+Peers on the same equations: CasADi's CVODES (as :mod:`fmubeam.pysim` sets it up),
+SciPy's ``solve_ivp`` (Radau, BDF, LSODA with CasADi right-hand side and Jacobian), and
+the reference solver itself. Writes ``results/work_precision*.csv|md|png``,
+``results/recommendation.md`` and ``fmubeam/recommendations.py``.
+
+    python benchmarks/work_precision.py            # full grid (about 20 min on 2 cores)
+    python benchmarks/work_precision.py --quick    # a few minutes
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import (
+    RESULTS_DIR,
+    CUnit,
+    axial_modes_for,
+    best_time,
+    build_unit,
+    cvodes_timer,
+    max_error,
+    reference_tip,
+    solve_ivp_timer,
+    solver_start_values,
+    time_fmpy,
+    write_markdown_table,
+)
+
+from fmubeam import formulations
+from fmubeam.beam import preset
+from fmubeam.hub import HubMotion
+from fmubeam.modes import Modes
+from fmubeam.reference import simulate_reference
+from fmubeam.simulate import UnitRunner
+
+CASES = (4.0, 10.0)
+BUDGETS = (1e-2, 1e-3, 1e-4)
+RECOMMENDATIONS_MODULE = Path(__file__).resolve().parents[1] / "fmubeam" / "recommendations.py"
+
+FULL_GRID = {
+    "modes": (2, 4, 8),
+    "RK4": (1, 2, 4, 8, 16, 32),
+    "DOPRI5": (1e-3, 1e-5, 1e-7, 1e-9),
+    "Radau5": (1e-3, 1e-4, 1e-5, 1e-6, 1e-8),
+    "cvodes": (1e-4, 1e-6, 1e-8, 1e-10),
+    "solve_ivp": (1e-4, 1e-6),
+    "peer_models": (("kane", 4), ("vigneron", 4)),
+}
+QUICK_GRID = {
+    "modes": (2, 4),
+    "RK4": (2, 8, 32),
+    "DOPRI5": (1e-4, 1e-6, 1e-8),
+    "Radau5": (1e-4, 1e-6, 1e-8),
+    "cvodes": (1e-6, 1e-8),
+    "solve_ivp": (1e-6,),
+    "peer_models": (("kane", 4), ("vigneron", 4)),
+}
+SLOW_RUN_S = 0.5  # runs longer than this are timed once: the noise is small against them
+FIELDS = (
+    "case",
+    "formulation",
+    "inplane",
+    "axial",
+    "states",
+    "solver",
+    "setting",
+    "status",
+    "error_ref",
+    "error_solver",
+    "c_s",
+    "fmpy_s",
+    "build_s",
+    "message",
+)
+
+
+def setting_label(solver: str, setting: float) -> str:
+    return f"{int(setting)} substeps" if solver == "RK4" else f"rtol {setting:g}"
+
+
+def measure_units(grid: dict, stop_time: float, repeats: int) -> list[dict]:
+    """Every unit point of the grid, both cases."""
+    rows: list[dict] = []
+    references = {omega: reference_tip(omega, stop_time) for omega in CASES}
+    for key in formulations.KEYS:
+        for inplane in grid["modes"]:
+            modes = Modes(inplane=inplane, axial=axial_modes_for(key))
+            model, path, build_seconds = build_unit(key, modes, HubMotion("spinup"))
+            unit = CUnit.load(path)
+            print(
+                f"{key} {inplane} modes: {len(model.states)} states, built in "
+                f"{build_seconds:.1f} s",
+                flush=True,
+            )
+            with UnitRunner(path) as runner:
+                for omega in CASES:
+                    ref_t, ref_v = references[omega]
+                    case = {"spinup.Omega_s": omega}
+                    if "likins.Omega" in unit.value_references:
+                        case["likins.Omega"] = omega  # Likins' load is that of the final spin
+                    # the same equations solved tightly; Radau5 where the axial field is stiff
+                    tight_solver = "Radau5" if modes.axial > 1 else "DOPRI5"
+                    tight = unit.run(
+                        {**case, **solver_start_values(tight_solver, 1e-12)}, stop_time
+                    )
+                    for solver in ("RK4", "DOPRI5", "Radau5"):
+                        for setting in grid[solver]:
+                            start = {**case, **solver_start_values(solver, setting)}
+                            run = unit.run(start, stop_time, outputs=["tip.v"])
+                            if run.ok and run.seconds < SLOW_RUN_S and repeats > 1:
+                                run = unit.run(start, stop_time, outputs=["tip.v"], repeats=repeats)
+                            row = {
+                                "case": omega,
+                                "formulation": key,
+                                "inplane": inplane,
+                                "axial": modes.axial
+                                if formulations.get(key).has_axial_field
+                                else 0,
+                                "states": len(model.states),
+                                "solver": solver,
+                                "setting": setting,
+                                "status": run.status,
+                                "build_s": build_seconds,
+                                "message": run.message[:160],
+                                "error_ref": math.inf,
+                                "error_solver": math.inf,
+                                "c_s": math.inf,
+                                "fmpy_s": math.inf,
+                            }
+                            if run.silent_nonfinite:
+                                row["status"] = -1
+                                row["message"] = "BUG: non-finite output without error status"
+                            if run.ok:
+                                tip = run.outputs["tip.v"]
+                                row["error_ref"] = max_error(run.time, tip, ref_t, ref_v)
+                                if tight.ok:
+                                    row["error_solver"] = max_error(
+                                        run.time, tip, tight.time, tight.outputs["tip.v"]
+                                    )
+                                row["c_s"] = run.seconds
+                                row["fmpy_s"], _, _ = time_fmpy(
+                                    runner,
+                                    start,
+                                    stop_time,
+                                    repeats=repeats if run.seconds < SLOW_RUN_S else 1,
+                                )
+                            rows.append(row)
+    return rows
+
+
+def measure_peers(grid: dict, stop_time: float, repeats: int) -> list[dict]:
+    """CVODES, solve_ivp and the reference solver on the same case."""
+    rows: list[dict] = []
+    for omega in CASES:
+        ref_t, ref_v = reference_tip(omega, stop_time)
+        for key, inplane in grid["peer_models"]:
+            from fmubeam.assembly import build_model
+
+            modes = Modes(inplane=inplane, axial=axial_modes_for(key))
+            model = build_model(
+                key, "kane1987", HubMotion("spinup", Omega_s=omega), modes, outputs=("tip.v",)
+            )
+            tight = cvodes_timer(model, stop_time, 0.01, 1e-12)()
+            peers = [
+                ("CVODES", rtol, cvodes_timer(model, stop_time, 0.01, rtol))
+                for rtol in grid["cvodes"]
+            ]
+            for method in ("Radau", "BDF", "LSODA"):
+                for rtol in grid["solve_ivp"]:
+                    peers.append(
+                        (
+                            f"solve_ivp {method}",
+                            rtol,
+                            solve_ivp_timer(model, stop_time, 0.01, method, rtol),
+                        )
+                    )
+            for name, rtol, run in peers:
+                seconds, tip = best_time(run, repeats if name == "CVODES" else 1)
+                rows.append(
+                    {
+                        "case": omega,
+                        "formulation": key,
+                        "inplane": inplane,
+                        "axial": modes.axial if formulations.get(key).has_axial_field else 0,
+                        "states": len(model.states),
+                        "solver": name,
+                        "setting": rtol,
+                        "status": 0 if np.all(np.isfinite(tip)) else 1,
+                        "error_ref": max_error(ref_t, tip, ref_t, ref_v),
+                        "error_solver": max_error(ref_t, tip, ref_t, tight),
+                        "c_s": math.nan,
+                        "fmpy_s": seconds,
+                        "build_s": 0.0,
+                        "message": "",
+                    }
+                )
+                print(
+                    f"peer {name} rtol {rtol:g} {key}/{inplane} Ω={omega:g}: {seconds:.3f} s, "
+                    f"error {rows[-1]['error_solver']:.2e}",
+                    flush=True,
+                )
+        started = time.perf_counter()
+        coarse = simulate_reference(
+            preset("kane1987"),
+            HubMotion("spinup", Omega_s=omega),
+            t_end=stop_time,
+            n_elements=16,
+            dt=0.01,
+            output_interval=0.01,
+        )
+        rows.append(
+            {
+                "case": omega,
+                "formulation": "reference (16 el, 10 ms)",
+                "inplane": 0,
+                "axial": 0,
+                "states": 0,
+                "solver": "generalised-alpha",
+                "setting": 0.01,
+                "status": 0,
+                "error_ref": max_error(coarse.t, coarse.tip_v, ref_t, ref_v),
+                "error_solver": math.nan,
+                "c_s": math.nan,
+                "fmpy_s": time.perf_counter() - started,
+                "build_s": 0.0,
+                "message": "",
+            }
+        )
+    return rows
+
+
+def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Points (time, error) that no other point beats in both."""
+    front = []
+    for seconds, error in sorted(points):
+        if not front or error < front[-1][1]:
+            front.append((seconds, error))
+    return front
+
+
+def finite(rows: list[dict], key: str) -> list[dict]:
+    return [r for r in rows if r["status"] == 0 and math.isfinite(r[key])]
+
+
+def plot_case(
+    rows: list[dict], peers: list[dict], omega: float, error_key: str, path: Path
+) -> None:
+    """Error against C run time, a line per formulation-solver pair, a panel per mode count."""
+    case_rows = [r for r in finite(rows, error_key) if r["case"] == omega]
+    mode_counts = sorted({r["inplane"] for r in case_rows})
+    colours = dict(zip(formulations.KEYS, plt.cm.tab10.colors, strict=False))
+    styles = {"RK4": "-", "DOPRI5": "--", "Radau5": ":"}
+    figure, axes = plt.subplots(
+        1, len(mode_counts), figsize=(5.2 * len(mode_counts), 4.8), sharey=True, squeeze=False
+    )
+    front = pareto_front([(r["c_s"], r[error_key]) for r in case_rows])
+    for axis, inplane in zip(axes[0], mode_counts, strict=True):
+        for key in formulations.KEYS:
+            for solver, style in styles.items():
+                points = sorted(
+                    (r["c_s"], r[error_key])
+                    for r in case_rows
+                    if r["formulation"] == key and r["solver"] == solver and r["inplane"] == inplane
+                )
+                if points:
+                    axis.loglog(
+                        *zip(*points, strict=True),
+                        style,
+                        marker=".",
+                        color=colours[key],
+                        lw=1,
+                        label=f"{key} {solver}" if inplane == mode_counts[0] else None,
+                    )
+        axis.loglog(
+            *zip(*front, strict=True),
+            "k-",
+            lw=2.5,
+            alpha=0.35,
+            drawstyle="steps-post",
+            label="Pareto front (all modes)" if inplane == mode_counts[0] else None,
+        )
+        axis.plot(*zip(*front, strict=True), "ko", ms=4, mfc="none")
+        peer_points = [
+            r
+            for r in peers
+            if r["case"] == omega and r["inplane"] == inplane and math.isfinite(r[error_key])
+        ]
+        for r in peer_points:
+            marker = "s" if r["solver"] == "CVODES" else "^"
+            axis.loglog(r["fmpy_s"], r[error_key], marker, color="grey", ms=5)
+        if peer_points:
+            axis.plot([], [], "s", color="grey", label="CVODES (same eqs)")
+            axis.plot([], [], "^", color="grey", label="solve_ivp (same eqs)")
+        axis.set_title(f"{inplane} in-plane modes")
+        axis.set_xlabel("C integration time of 30 s (s)")
+        axis.grid(True, which="both", alpha=0.3)
+    top = 2.0
+    axes[0][0].set_ylim(1e-8 if error_key == "error_solver" else 1e-5, top)
+    off_scale = sorted({r["formulation"] for r in case_rows if r[error_key] > top})
+    if off_scale:
+        axes[0][0].text(
+            0.02,
+            0.97,
+            f"off the scale (error > {top:g} m): {', '.join(off_scale)}",
+            transform=axes[0][0].transAxes,
+            va="top",
+            fontsize=7,
+        )
+    which = "vs converged reference" if error_key == "error_ref" else "vs same equations, tight"
+    axes[0][0].set_ylabel(f"max |tip.v error| (m), {which}")
+    figure.suptitle(f"Kane's spin-up, Ω_s = {omega:g} rad/s: error against run time")
+    figure.legend(loc="center right", fontsize=6.5, ncol=1)
+    figure.tight_layout(rect=(0, 0, 0.84, 0.95))
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def cheapest(
+    rows: list[dict], budget: float, error_key: str = "error_ref", time_key: str = "c_s", **match
+) -> dict | None:
+    """The fastest successful row within the budget among rows matching ``match``."""
+    chosen = [
+        r
+        for r in finite(rows, error_key)
+        if r[error_key] <= budget
+        and math.isfinite(r[time_key])
+        and all(r[k] == v for k, v in match.items())
+    ]
+    return min(chosen, key=lambda r: r[time_key]) if chosen else None
+
+
+def combined_rows(rows: list[dict]) -> list[dict]:
+    """One row per configuration over both cases: worst error, summed time."""
+    grouped: dict[tuple, list[dict]] = defaultdict(list)
+    for r in rows:
+        grouped[r["formulation"], r["inplane"], r["axial"], r["solver"], r["setting"]].append(r)
+    combined = []
+    for group in grouped.values():
+        if len(group) != len(CASES):
+            continue
+        first = dict(group[0])
+        first["case"] = "both"
+        first["status"] = max(r["status"] for r in group)
+        first["error_ref"] = max(r["error_ref"] for r in group)
+        first["c_s"] = sum(r["c_s"] for r in group) / len(group)
+        first["fmpy_s"] = sum(r["fmpy_s"] for r in group) / len(group)
+        combined.append(first)
+    return combined
+
+
+def recommendation_entry(row: dict | None, floor: float) -> dict:
+    if row is None:
+        return {"reachable": False, "error_floor": floor}
+    settings = solver_start_values(row["solver"], row["setting"])
+    return {
+        "reachable": True,
+        "formulation": row["formulation"],
+        "modes": {"inplane": row["inplane"], "outofplane": 0, "axial": max(row["axial"], 1)},
+        "solver": {k: v for k, v in settings.items() if k != "solver.max_steps"},
+        "solver_name": row["solver"],
+        "max_error_m": row["error_ref"],
+        "c_seconds_per_30s": row["c_s"],
+    }
+
+
+def recommendations(rows: list[dict]) -> dict:
+    table: dict[str, dict] = {}
+    stiffening = [r for r in rows if r["formulation"] != "conventional"]
+    for name, case_rows in (
+        ("kane_spinup", combined_rows(stiffening)),
+        ("kane_spinup_Omega4", [r for r in stiffening if r["case"] == 4.0]),
+        ("kane_spinup_Omega10", [r for r in stiffening if r["case"] == 10.0]),
+    ):
+        good = finite(case_rows, "error_ref")
+        floor = min((r["error_ref"] for r in good), default=math.inf)
+        table[name] = {
+            f"{b:g}": recommendation_entry(cheapest(case_rows, b), floor) for b in BUDGETS
+        }
+    return table
+
+
+def python_literal(value: object, indent: int = 0) -> str:
+    """``value`` (dicts, strings, numbers, booleans) as Python source in the formatter's
+    style: one key per line, double quotes, trailing commas."""
+    if isinstance(value, dict):
+        if not value:
+            return "{}"
+        inner = " " * (indent + 4)
+        items = [
+            f"{inner}{python_literal(k)}: {python_literal(v, indent + 4)},"
+            for k, v in value.items()
+        ]
+        return "{\n" + "\n".join(items) + "\n" + " " * indent + "}"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float) and not math.isfinite(value):
+        return 'float("inf")' if value > 0 else 'float("nan")'
+    return repr(value)
+
+
+def write_recommendations(table: dict, stop_time: float, quick: bool) -> None:
+    lines = [
+        "# Recommended unit for an error budget",
+        "",
+        "Generated by `benchmarks/work_precision.py`" + (" (quick grid)" if quick else "") + ": "
+        f"the cheapest unit (C integration time of {stop_time:g} s) whose largest in-plane "
+        "tip-deflection error against the converged reference stays within the budget. "
+        "`kane_spinup` must meet it at both Ω_s = 4 and 10 rad/s (T_s = 15 s).",
+        "",
+        "| case | budget (m) | formulation | modes (in-plane/axial) | solver | max error (m) "
+        "| C time (s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for case, budgets in table.items():
+        for budget, entry in budgets.items():
+            if not entry["reachable"]:
+                lines.append(
+                    f"| {case} | {budget} | not reachable: smallest error measured "
+                    f"{entry['error_floor']:.2e} m | | | | |"
+                )
+                continue
+            solver = (
+                entry["solver_name"]
+                + " "
+                + ", ".join(
+                    f"{k.removeprefix('solver.')}={v:g}"
+                    for k, v in entry["solver"].items()
+                    if k != "solver.method"
+                )
+            )
+            lines.append(
+                f"| {case} | {budget} | {entry['formulation']} | {entry['modes']['inplane']}/"
+                f"{entry['modes']['axial']} | {solver} | {entry['max_error_m']:.2e} | "
+                f"{entry['c_seconds_per_30s']:.4f} |"
+            )
+    (RESULTS_DIR / "recommendation.md").write_text("\n".join(lines) + "\n")
+    RECOMMENDATIONS_MODULE.write_text(
+        '"""Measured recommendations: the cheapest unit for an error budget and hub motion.\n\n'
+        "Generated by ``benchmarks/work_precision.py``"
+        + (" (quick grid)" if quick else "")
+        + "; do not edit by hand.\nKeys: case, then error budget in metres. Read by "
+        ':func:`fmubeam.recommend.recommend`.\n"""\n\n'
+        f"STOP_TIME = {stop_time!r}\n\n"
+        f"RECOMMENDATIONS = {python_literal(table)}\n"
+    )
+
+
+def peer_ratios(rows: list[dict], peers: list[dict], budget: float) -> list[str]:
+    """Unit against CVODES and solve_ivp on the same equations at equal integration error."""
+    lines = []
+    for omega in CASES:
+        for key, inplane in sorted(
+            {(p["formulation"], p["inplane"]) for p in peers if p["inplane"] > 0}
+        ):
+            same = {"case": omega, "formulation": key, "inplane": inplane}
+            unit = cheapest(rows, budget, "error_solver", "c_s", **same)
+            unit_fmpy = cheapest(rows, budget, "error_solver", "fmpy_s", **same)
+            peer_rows = [p for p in peers if all(p[k] == v for k, v in same.items())]
+            cvodes = cheapest(
+                [p for p in peer_rows if p["solver"] == "CVODES"], budget, "error_solver", "fmpy_s"
+            )
+            ivp = cheapest(
+                [p for p in peer_rows if p["solver"].startswith("solve_ivp")],
+                budget,
+                "error_solver",
+                "fmpy_s",
+            )
+            if unit is None:
+                lines.append(f"Ω_s={omega:g} {key}/{inplane}: no unit within {budget:g} m")
+                continue
+            text = (
+                f"Ω_s={omega:g} {key}/{inplane} modes, integration error ≤ {budget:g} m: "
+                f"unit C {unit['c_s'] * 1e3:.1f} ms ({unit['solver']} "
+                f"{setting_label(unit['solver'], unit['setting'])}), unit via FMPy "
+                f"{unit_fmpy['fmpy_s'] * 1e3:.1f} ms"
+            )
+            for name, peer in (("CVODES", cvodes), ("solve_ivp", ivp)):
+                if peer is None:
+                    text += f"; {name}: none within budget"
+                else:
+                    text += (
+                        f"; {name} {peer['fmpy_s'] * 1e3:.0f} ms ({peer['solver']} rtol "
+                        f"{peer['setting']:g}) = {peer['fmpy_s'] / unit['c_s']:.0f}x C, "
+                        f"{peer['fmpy_s'] / unit_fmpy['fmpy_s']:.1f}x FMPy"
+                    )
+            lines.append(text)
+    return lines
+
+
+def stiff_ratios(rows: list[dict]) -> list[str]:
+    """Stiff formulations with Radau5 against the cheapest stiffening unit, equal error."""
+    lines = []
+    stiff_keys = ("hanagud_sarkar", "nonlinear", "kaza_kvaternik")
+    for omega in CASES:
+        for error_budget in (1e-2, 1e-3):
+            overall = cheapest(
+                [r for r in rows if r["formulation"] != "conventional"],
+                error_budget,
+                case=omega,
+            )
+            for key in stiff_keys:
+                stiff = cheapest(rows, error_budget, case=omega, formulation=key, solver="Radau5")
+                if overall is None or stiff is None:
+                    lines.append(
+                        f"Ω_s={omega:g}, budget {error_budget:g}: {key} Radau5 does not reach it"
+                    )
+                    continue
+                lines.append(
+                    f"Ω_s={omega:g}, budget {error_budget:g} m vs reference: {key} Radau5 "
+                    f"{stiff['c_s'] * 1e3:.1f} ms ({stiff['inplane']} modes) vs cheapest "
+                    f"{overall['formulation']} {overall['solver']} {overall['c_s'] * 1e3:.1f} ms "
+                    f"= {stiff['c_s'] / overall['c_s']:.1f}x"
+                )
+    return lines
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=FIELDS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: row.get(k, "") for k in FIELDS})
+
+
+def read_csv(path: Path) -> list[dict]:
+    """Rows written by :func:`write_csv`, with their numbers back."""
+    integers = ("inplane", "axial", "states", "status")
+    numbers = ("case", "setting", "error_ref", "error_solver", "c_s", "fmpy_s", "build_s")
+    rows = []
+    with path.open() as handle:
+        for row in csv.DictReader(handle):
+            for key in integers:
+                row[key] = int(row[key])
+            for key in numbers:
+                row[key] = float(row[key])
+            rows.append(row)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a small grid, a few minutes")
+    parser.add_argument("--stop-time", type=float, default=30.0, help="seconds simulated")
+    parser.add_argument("--repeats", type=int, default=3, help="timing repeats (minimum kept)")
+    parser.add_argument(
+        "--replot",
+        action="store_true",
+        help="only redo figures, tables and recommendations from the CSV files",
+    )
+    args = parser.parse_args()
+    grid = QUICK_GRID if args.quick else FULL_GRID
+    repeats = 2 if args.quick else args.repeats
+    RESULTS_DIR.mkdir(parents=True, exist_ok=True)
+    suffix = "_quick" if args.quick else ""
+
+    if args.replot:
+        rows = read_csv(RESULTS_DIR / f"work_precision{suffix}.csv")
+        peers = read_csv(RESULTS_DIR / f"work_precision_peers{suffix}.csv")
+    else:
+        rows = measure_units(grid, args.stop_time, repeats)
+        write_csv(rows, RESULTS_DIR / f"work_precision{suffix}.csv")
+        peers = measure_peers(grid, args.stop_time, repeats)
+        write_csv(peers, RESULTS_DIR / f"work_precision_peers{suffix}.csv")
+
+    for omega in CASES:
+        for error_key, name in (("error_ref", "reference"), ("error_solver", "integration")):
+            plot_case(
+                rows,
+                peers,
+                omega,
+                error_key,
+                RESULTS_DIR / f"work_precision{suffix}_Omega{omega:g}_{name}.png",
+            )
+
+    summary = ["# Work-precision summary" + (" (quick grid)" if args.quick else ""), ""]
+    summary.append(
+        f"Kane's spin-up to {args.stop_time:g} s, 0.01 s communication step; "
+        f"times are the minimum of {repeats} repeats on a shared 2-core machine."
+    )
+    summary.append("")
+    for budget in (1e-4, 1e-6):
+        summary += ["- " + line for line in peer_ratios(rows, peers, budget)]
+    summary += ["- " + line for line in stiff_ratios(rows)]
+    summary.append("")
+    for omega in CASES:
+        summary.append(f"## Pareto front, Ω_s = {omega:g} rad/s (error vs reference)")
+        summary.append("")
+        case_rows = [r for r in finite(rows, "error_ref") if r["case"] == omega]
+        front = pareto_front([(r["c_s"], r["error_ref"]) for r in case_rows])
+        front_rows = [
+            next(r for r in case_rows if (r["c_s"], r["error_ref"]) == point) for point in front
+        ]
+        for r in front_rows:
+            r["setting_text"] = setting_label(r["solver"], r["setting"])
+        summary.append(
+            write_markdown_table(
+                front_rows,
+                [
+                    "formulation",
+                    "inplane",
+                    "axial",
+                    "solver",
+                    "setting_text",
+                    "error_ref",
+                    "c_s",
+                    "fmpy_s",
+                ],
+                {"error_ref": ".2e", "c_s": ".4f", "fmpy_s": ".4f"},
+            )
+        )
+        summary.append("Peers (same equations):")
+        summary.append("")
+        summary.append(
+            write_markdown_table(
+                [p for p in peers if p["case"] == omega],
+                [
+                    "formulation",
+                    "inplane",
+                    "solver",
+                    "setting",
+                    "error_ref",
+                    "error_solver",
+                    "fmpy_s",
+                ],
+                {"error_ref": ".2e", "error_solver": ".2e", "fmpy_s": ".3f", "setting": "g"},
+            )
+        )
+    bugs = [r for r in rows if r["status"] == -1]
+    summary.append(f"Silent non-finite outputs (bugs): {len(bugs)}")
+    text = "\n".join(summary) + "\n"
+    (RESULTS_DIR / f"work_precision{suffix}.md").write_text(text)
+    print(text)
+    write_recommendations(recommendations(rows), args.stop_time, args.quick)
+
+
+if __name__ == "__main__":
+    main()
