@@ -1018,15 +1018,24 @@ def parse_assignment(text: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
+SWEEP_HELP = "run units over a grid of parameters and formulations (batch runs)"
+SWEEP_DESCRIPTION = (
+    "Sweep parameters and formulations of a scene's units; writes sweep.csv (and "
+    "sweep.parquet with pyarrow) and sweep.png to the output folder. Rerunning into the "
+    "same folder resumes: finished runs are not redone."
+)
+
+
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``fmubeam sweep`` on an argparse subparsers object."""
-    parser = subparsers.add_parser(
-        "sweep",
-        help="run a unit over a grid of parameters (and formulations)",
-        description="Sweep parameters and formulations of a scene's unit; writes "
-        "sweep.csv (and sweep.parquet with pyarrow) and sweep.png to the output folder. "
-        "Rerunning into the same folder resumes: finished runs are not redone.",
-    )
+    parser = subparsers.add_parser("sweep", help=SWEEP_HELP, description=SWEEP_DESCRIPTION)
+    sweep_arguments(parser)
+    parser.set_defaults(run=sweep_command)
+    return parser
+
+
+def sweep_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments of ``fmubeam sweep``."""
     parser.add_argument("scene", nargs="?", help="scene file (TOML); without it, "
                         "--formulation and --beam describe the unit")  # fmt: skip
     parser.add_argument("--grid", action="append", type=parse_assignment, default=[],
@@ -1051,8 +1060,6 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("-o", "--output", default="sweep", help="output folder (default sweep)")
     parser.add_argument("--plot", default="peak_tip_v", help="summary column to plot, or 'none'")
     parser.add_argument("--no-progress", action="store_true")
-    parser.set_defaults(handler=sweep_command)
-    return parser
 
 
 def _units_of_the_command(args: argparse.Namespace, formulations: list[str]) -> dict[str, Any]:
@@ -1067,12 +1074,9 @@ def _units_of_the_command(args: argparse.Namespace, formulations: list[str]) -> 
         return {"units": units, "unit_values": {}, "stop_time": None, "output_interval": None}
     from dataclasses import replace
 
-    from fmubeam.scene import SceneError, build_scene_units, load_scene
+    from fmubeam.scene import build_scene_units, load_scene
 
-    try:
-        scene = load_scene(args.scene)
-    except SceneError as error:
-        raise SystemExit(f"fmubeam sweep: {error}") from None
+    scene = load_scene(args.scene)
     if scene.inputs:
         raise SystemExit(f"fmubeam sweep: {args.scene} drives its units through input "
                          "signals, which sweeps do not feed yet")  # fmt: skip
@@ -1103,6 +1107,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             grid[name] = values
     bounds = {name: float(value) for name, value in args.bound}
     samples = {name: [float(v) for v in parse_values(value)] for name, value in args.at}
+    quiet = args.no_progress or getattr(args, "quiet", False)  # fmubeam -q sweep ...
     found = _units_of_the_command(args, formulations)
     folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
@@ -1112,7 +1117,7 @@ def sweep_command(args: argparse.Namespace) -> int:
         output_interval=args.output_interval or found["output_interval"],
         bounds=bounds, samples=samples, workers=args.workers, scheduler=args.scheduler,
         chunk_size=args.chunk_size, output=folder / "sweep.csv",
-        retry_failed=args.retry_failed, progress=not args.no_progress,
+        retry_failed=args.retry_failed, progress=not quiet,
     )  # fmt: skip
     failed = sum(r["status"] != OK for r in rows)
     print(f"{len(rows)} runs, {failed} failed: {folder / 'sweep.csv'}")
@@ -1124,10 +1129,16 @@ def sweep_command(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m fmubeam.batch``: the sweep command on its own."""
+    from fmubeam.scene import SceneError
+
     parser = argparse.ArgumentParser(prog="fmubeam")
     add_sweep_parser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
-    return args.handler(args)
+    try:
+        return args.run(args)
+    except SceneError as error:
+        print(f"fmubeam: error: {error}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
