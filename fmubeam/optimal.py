@@ -160,7 +160,7 @@ class Transcription:
     """How the problem becomes an NLP, and IPOPT's settings."""
 
     method: str = "collocation"
-    intervals: int = 60
+    intervals: int = 120
     degree: int = 3
     scheme: str = "radau"
     substeps: int | None = None  # shooting: RK4 steps per interval (None: from stability)
@@ -510,7 +510,8 @@ def _ipopt_status_error(status: str, problem: SpinupProblem) -> OptimalControlEr
         limits = f"|τ| ≤ {problem.torque_max:g} N·m"
         if problem.torque_rate_max is not None:
             limits += f" and |τ̇| ≤ {problem.torque_rate_max:g} N·m/s"
-        target = f"{problem.Omega_s:g} rad/s in {problem.T:g} s"
+        within = "within" if problem.minimum_time else "in"
+        target = f"{problem.Omega_s:g} rad/s {within} {problem.T:g} s"
         if problem.minimum_time:
             target += f" with a residual energy ≤ {problem.residual_bound:g} J"
         return OptimalControlError(

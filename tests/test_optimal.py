@@ -105,6 +105,17 @@ def test_multiple_shooting_on_a_formulation_without_axial_field():
     assert result.residual_energy < 1e-3 * result.kane_residual_energy
 
 
+def test_legendre_collocation_agrees_with_radau(small_model, small_result):
+    legendre = Transcription(intervals=INTERVALS, scheme="legendre", print_level=0)
+    result = solve_spinup(SMALL, legendre, small_model)
+    assert result.stats["success"]
+    assert result.hub_rate[-1] == pytest.approx(SMALL.Omega_s, abs=1e-8)
+    # the objective is flat near the optimum (the residual is nearly zero, effort and
+    # smoothness dominate): both schemes reach the same value, not the same torque
+    assert result.stats["objective"] == pytest.approx(small_result.stats["objective"], rel=0.02)
+    assert result.residual_energy < 1e-3 * result.kane_residual_energy
+
+
 def test_minimum_time_meets_the_residual_bound(small_model):
     bound = 1e-3  # J
     problem = SpinupProblem(**{**SMALL.__dict__, "minimum_time": True, "residual_bound": bound})
