@@ -10,16 +10,22 @@
 One row per run: the unit, the parameters, summary values (peak and residual tip
 deflection, peak hub torque, final hub rate, outputs at chosen times), the status ("ok" or
 "failed" with a message), the time reached, the wall and CPU time of the run (their ratio
-shows how much other work on the machine slowed it) and the worker. Rows go to the CSV file as
-they arrive; calling :func:`sweep` again with the same file skips the runs already in it
-(a run is identified by a hash of its unit and inputs), so an interrupted sweep resumes.
+shows how much other work on the machine slowed it) and the worker.
 
-Each worker extracts a unit once and reuses one instance (reset, set, initialise, step).
-Workers get the path of the unit, never an FMU object (ctypes objects do not pickle), and
-runs travel in chunks to amortise the cost of a task. ``workers=1`` runs in this process;
-``workers > 1`` uses a process pool; ``scheduler="local"`` or an address uses a Dask
-cluster (``pip install "fmubeam[dask]"``; remote workers need fmubeam and the unit files
-at the same path).
+Rows go to the CSV file as they arrive; calling :func:`sweep` again with the same file
+skips the runs already in it (a run is identified by a hash of its unit label, the unit's
+GUID, its start values and the run settings), so an interrupted sweep resumes. A worker
+process that crashes is replaced; the runs it had in flight are rerun one at a time, and
+only a run that crashes a worker on its own is recorded as failed.
+
+Each worker extracts a unit once and reuses one instance: reset, set, initialise, step.
+(No FMU-state snapshot: these units compute nothing at initialisation, so reset + set +
+initialise costs microseconds; see benchmarks/README.md.) Workers get the path of the
+unit, never an FMU object (ctypes objects do not pickle), and runs travel in chunks to
+amortise the cost of a task. ``workers=1`` runs in this process; ``workers > 1`` uses a
+process pool; ``scheduler="local"`` or an address uses a Dask cluster
+(``pip install "fmubeam[dask]"``; remote workers need fmubeam and the unit files at the
+same path).
 """
 
 from __future__ import annotations

@@ -231,3 +231,11 @@ def test_sweep_command_loads_a_scene(
         rows = list(csv.DictReader(handle))
     assert [(r["unit"], r["status"], r["end_time"]) for r in rows] == [("kane", OK, "8.0")] * 2
     assert all(float(r["residual_tip_v"]) < float(r["peak_tip_v"]) for r in rows)
+
+
+def test_parquet_next_to_the_csv(units: dict[str, Path], tmp_path: Path) -> None:
+    pyarrow_parquet = pytest.importorskip("pyarrow.parquet", reason="pyarrow is not installed")
+    rows = sweep({"kane": units["kane"]}, {"spinup.Omega_s": [2.0, 3.0]}, stop_time=2.0,
+                 output=tmp_path / "sweep.csv")  # fmt: skip
+    table = pyarrow_parquet.read_table(tmp_path / "sweep.parquet")
+    assert table.column("key").to_pylist() == [r["key"] for r in rows]
