@@ -972,7 +972,7 @@ def plot_sweep(
             style = styles[u % len(styles)]
             label = unit if tuple(rest) == shades[0] else None
         else:
-            colour, style, label = colours[u % len(colours)], "-", unit
+            colour, style, label = colours[u % len(colours)], styles[u % len(styles)], unit
         axes.plot(xs, ys, style, color=colour, marker=".", label=label)
         failed = xs[[r["status"] != OK for r in members]]
         if failed.size:
