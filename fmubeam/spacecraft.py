@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+import fmpy
 
 from .assembly import build_model
 from .beam import preset
@@ -580,10 +581,13 @@ def slew_system(
     """Attitude slew of a bus with appendages by a PD controller and a reaction wheel.
 
     ``bus.theta``/``bus.omega`` → controller → wheel → bus; the wheel also reads the bus
-    rate (its speed and friction are relative to the bus).
+    rate (its speed and friction are relative to the bus). The gains place the rigid
+    closed loop (the bus unit's default inertia plus the appendages) at ωn = 0.5 rad/s,
+    ζ = 0.8, well below the appendages' first bending frequency (3.8 rad/s).
     """
     names = appendage_names(appendages)
-    inertia = 400.0 + appendages * AppendageDesign().rigid_inertia()
+    bus_inertia = bus_model().parameters[0].start
+    inertia = bus_inertia + appendages * AppendageDesign().rigid_inertia()
     natural_frequency, damping = 0.5, 0.8
     gains = {
         "control.kp": natural_frequency**2 * inertia,
@@ -633,6 +637,9 @@ def monolithic_slew_system(
     slew = slew_system(units, target, appendages, stop_time, step_size, controller)
     properties = preset(AppendageDesign().beam)
     beam_values = {"beam.rhoA": appendages * properties.rhoA, "beam.EI": appendages * properties.EI}
+    names = {v.name for v in fmpy.read_model_description(str(units["monolithic"])).modelVariables}
+    if "beam.EA" in names:  # formulations that keep the axial field
+        beam_values["beam.EA"] = appendages * properties.EA
     return System(
         name="slew_monolithic",
         description="the slew with bus and appendages as one monolithic free-hub unit",

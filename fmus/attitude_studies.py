@@ -26,6 +26,7 @@ import matplotlib
 matplotlib.use("Agg")
 import fmpy.ssp.simulation
 import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numpy as np
 
 from fmubeam import spacecraft
@@ -108,7 +109,9 @@ def spinup_convergence(output: Path) -> dict:
         axes.loglog(SPINUP_STEPS, values, marker="o", label=label)
     steps = np.array(SPINUP_STEPS)
     axes.loglog(steps, 0.3 * steps, "k:", label="slope 1")
-    axes.loglog(steps, 0.12 * steps**2, "k--", label="slope 2")
+    axes.loglog(steps, 0.04 * steps**2, "k--", label="slope 2")
+    axes.set_xticks(steps, [f"{step:g}" for step in steps])
+    axes.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     axes.set_xlabel("macro step (s)")
     axes.set_ylabel("largest bus-rate error (rad/s)")
     axes.set_title("Spin-up, bus + one appendage: co-simulation vs monolithic unit")
@@ -157,9 +160,9 @@ def slew_comparison(output: Path) -> dict:
     ssp = output / "slew.ssp"
     started = time.perf_counter()
     by_fmpy = fmpy.ssp.simulation.simulate_ssp(
-        str(ssp), stop_time=slew.stop_time, step_size=0.01, parameter_set=fmpy_parameter_set(ssp)
+        str(ssp), stop_time=slew.stop_time, step_size=0.005, parameter_set=fmpy_parameter_set(ssp)
     )
-    timings["fmpy.ssp (Jacobi) 0.01 s"] = time.perf_counter() - started
+    timings["fmpy.ssp (Jacobi) 0.005 s"] = time.perf_counter() - started
 
     reference = runs["monolithic, iterative 0.01 s"]
 
@@ -182,9 +185,9 @@ def slew_comparison(output: Path) -> dict:
                 np.max(np.abs(result["wheel.wheel.speed"] - at(reference, "wheel.wheel.speed", t)))
             ),
         }
-    t = by_fmpy["time"] + 0.01  # fmpy labels each row with the start of its step
+    t = by_fmpy["time"] + 0.005  # fmpy labels each row with the start of its step
     inside = t <= slew.stop_time
-    differences["fmpy.ssp (Jacobi) 0.01 s"] = {
+    differences["fmpy.ssp (Jacobi) 0.005 s"] = {
         "theta": float(
             np.max(
                 np.abs(
@@ -202,7 +205,7 @@ def slew_comparison(output: Path) -> dict:
     }
 
     split = runs["co-simulation, iterative 0.05 s"]
-    figure, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    figure, axes = plt.subplots(6, 1, figsize=(8, 13), sharex=True)
     panels = (
         ("attitude (rad)", "bus.bus.theta", "craft.hub.theta"),
         ("rate (rad/s)", "bus.bus.omega", "craft.hub.omega"),
@@ -210,7 +213,7 @@ def slew_comparison(output: Path) -> dict:
         ("wheel speed (rad/s)", "wheel.wheel.speed", "wheel.wheel.speed"),
         ("wheel motor torque (N·m)", "wheel.wheel.torque", "wheel.wheel.torque"),
     )
-    for ax, (label, split_name, whole_name) in zip(axes, panels, strict=True):
+    for ax, (label, split_name, whole_name) in zip(axes, panels, strict=False):
         ax.plot(
             reference["time"],
             reference[whole_name],
@@ -225,6 +228,15 @@ def slew_comparison(output: Path) -> dict:
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
+    for label, result in runs.items():
+        if label.startswith("monolithic"):
+            continue
+        t = result["time"]
+        difference = result["bus.bus.theta"] - at(reference, "craft.hub.theta", t)
+        axes[-1].plot(t, difference, lw=1, label=label.replace("co-simulation, ", ""))
+    axes[-1].set_ylabel("attitude − monolithic (rad)")
+    axes[-1].grid(True, alpha=0.3)
+    axes[-1].legend(fontsize=8)
     axes[-1].set_xlabel("time (s)")
     figure.suptitle("PD slew by 0.5 rad: bus + two flexible appendages + reaction wheel")
     figure.tight_layout()
