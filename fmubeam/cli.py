@@ -14,6 +14,7 @@ the function given as ``arguments``.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -426,6 +427,9 @@ def main(argv: list[str] | None = None) -> int:
     except SceneError as error:
         print(f"fmubeam: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:  # the reader of our output went away (e.g. `| head`)
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115  (keep Python quiet at exit)
+        return EXIT_OK
     except KeyboardInterrupt:
         print("fmubeam: interrupted", file=sys.stderr)
         return 130

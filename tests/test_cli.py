@@ -1,0 +1,133 @@
+"""The fmubeam command: help, exit codes, nothing written on a bad scene, the demo end to end."""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import pytest
+
+from fmubeam import formulations
+from fmubeam.cli import COMMANDS, EXIT_FAILURE, EXIT_OK, EXIT_USAGE, main
+
+
+@pytest.fixture(scope="session")
+def unit_cache(fmu_cache_dir) -> str:
+    """The unit cache shared by the tests ($FMUBEAM_CACHE when set, as CI does)."""
+    return os.environ.get("FMUBEAM_CACHE") or str(fmu_cache_dir)
+
+
+@pytest.fixture
+def cached(monkeypatch: pytest.MonkeyPatch, unit_cache: str) -> str:
+    monkeypatch.setenv("FMUBEAM_CACHE", unit_cache)
+    return unit_cache
+
+
+@pytest.mark.parametrize("name", [None, *COMMANDS])
+def test_help_of_every_subcommand(name, capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"] if name is None else [name, "--help"])
+    assert exit_.value.code == 0
+    assert "usage: fmubeam" in capsys.readouterr().out
+
+
+def test_bad_usage_exits_with_2(capsys) -> None:
+    for argv in ([], ["no-such-command"], ["build"], ["demo", "--stop-time", "soon"]):
+        with pytest.raises(SystemExit) as exit_:
+            main(argv)
+        assert exit_.value.code == EXIT_USAGE
+
+
+def test_formulations_prints_the_registry(capsys) -> None:
+    assert main(["formulations"]) == EXIT_OK
+    text = capsys.readouterr().out
+    for key in formulations.KEYS:
+        assert key in text
+    assert main(["formulations", "--markdown"]) == EXIT_OK
+    assert "| `kane` |" in capsys.readouterr().out
+
+
+def test_info_shows_what_is_kept_and_dropped(capsys) -> None:
+    argv = ["-q", "info", "kane_spinup", "--formulations", "kane", "--no-code-size"]
+    assert main(argv) == EXIT_OK
+    text = capsys.readouterr().out
+    assert "dropped states: q.w[1]" in text
+    assert "dropped inputs: hub.omega[1]" in text
+    assert "fixed (numbers in the code): hub.R = 0, hub.J = 0" in text
+    assert "instructions M, rhs" in text and "unpruned" in text
+
+
+def test_bad_scene_exits_with_2_and_writes_nothing(tmp_path: Path, capsys) -> None:
+    scene = tmp_path / "bad.toml"
+    scene.write_text('formulation = "kane"\n[beam]\npreset = "kane1987"\n[hub]\nkind = "spin"\n')
+    output = tmp_path / "out"
+    for command in ("build", "simulate"):
+        assert main(["-q", command, str(scene), "-o", str(output)]) == EXIT_USAGE
+        message = capsys.readouterr().err
+        assert str(scene) in message and "hub.kind" in message and "'spin'" in message
+    assert main(["-q", "info", str(tmp_path / "absent.toml")]) == EXIT_USAGE
+    assert not output.exists()
+
+
+def test_formulation_not_in_the_scene_exits_with_2(tmp_path: Path, capsys) -> None:
+    argv = ["-q", "build", "kane_free_hub", "--formulations", "likins", "-o", str(tmp_path)]
+    assert main(argv) == EXIT_USAGE
+    assert "likins" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failed_work_exits_with_1(tmp_path: Path, monkeypatch, capsys) -> None:
+    monkeypatch.setenv("CC", "no-such-c-compiler")
+    monkeypatch.setenv("FMUBEAM_CACHE", str(tmp_path / "cache"))
+    argv = ["-q", "build", "kane_spinup", "--formulations", "kane", "-o", str(tmp_path / "u")]
+    assert main(argv) == EXIT_FAILURE
+    assert "no-such-c-compiler" in capsys.readouterr().err
+
+
+def test_build_and_simulate_write_units_csv_and_plot(tmp_path: Path, cached, capsys) -> None:
+    units = tmp_path / "units"
+    assert main(["-q", "build", "kane_spinup", "--formulations", "kane", "-o", str(units)]) == 0
+    assert (units / "kane_spinup_kane.fmu").is_file()
+    results = tmp_path / "results"
+    argv = ["-q", "simulate", "kane_spinup", "--formulations", "kane", "likins"]
+    assert main([*argv, "--stop-time", "2", "-o", str(results)]) == EXIT_OK
+    names = sorted(p.name for p in results.iterdir())
+    assert names == ["kane_spinup.png", "kane_spinup_kane.csv", "kane_spinup_likins.csv"]
+    with open(results / "kane_spinup_kane.csv") as stream:
+        rows = list(csv.reader(stream))
+    assert rows[0][0] == "time" and "tip.v" in rows[0]
+    assert float(rows[-1][0]) == pytest.approx(2.0)
+
+
+def test_demo_end_to_end(tmp_path: Path, cached, capsys) -> None:
+    output = tmp_path / "demo"
+    argv = ["-q", "demo", "-o", str(output), "--formulations", "conventional", "kane"]
+    assert main([*argv, "--stop-time", "20"]) == EXIT_OK
+    assert {p.name for p in output.iterdir()} == {"demo.png", "demo.csv", "report.md"}
+    assert (output / "demo.png").stat().st_size > 20_000
+    with open(output / "demo.csv") as stream:
+        rows = list(csv.reader(stream))
+    assert rows[0] == [
+        "time",
+        "hub.omega",
+        "conventional.tip.u",
+        "conventional.tip.v",
+        "kane.tip.u",
+        "kane.tip.v",
+    ]
+    assert float(rows[-1][0]) == pytest.approx(20.0)
+    report = (output / "report.md").read_text()
+    assert "| `conventional` |" in report and "(diverges)" in report
+    kane_row = next(line for line in report.splitlines() if line.startswith("| `kane` |"))
+    peak, when = kane_row.split("|")[2:4]
+    assert float(peak) == pytest.approx(-0.400, abs=0.003)  # Kane et al.'s beam at 4 rad/s
+    assert float(when) == pytest.approx(6.95, abs=0.1)
+    assert "diverges" in capsys.readouterr().out
+
+
+def test_demo_rejects_an_unknown_formulation(tmp_path: Path, capsys) -> None:
+    argv = ["-q", "demo", "-o", str(tmp_path / "demo"), "--formulations", "kain"]
+    assert main(argv) == EXIT_USAGE
+    assert "kain" in capsys.readouterr().err
+    assert not (tmp_path / "demo").exists()
