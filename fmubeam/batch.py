@@ -94,7 +94,8 @@ class RunSettings:
     stopped and recorded as failed (divergence). ``samples`` lists (output, time) pairs
     recorded as columns ``"<output>@<time>"``; the communication grid includes those
     times. ``settle_time`` is where the residual begins (default: the run's
-    ``spinup.T_s``).
+    ``spinup.T_s``). ``time_limit`` stops a run after that many seconds of wall time
+    (checked between communication steps; not part of a run's key).
     """
 
     stop_time: float | None = None
@@ -103,6 +104,7 @@ class RunSettings:
     bounds: tuple[tuple[str, float], ...] = ()
     samples: tuple[tuple[str, float], ...] = ()
     settle_time: float | None = None
+    time_limit: float | None = None
 
     def as_key_data(self) -> dict[str, Any]:
         return {
@@ -283,6 +285,8 @@ class UnitSession:
     def _simulate(
         self, parameters: Mapping[str, float | int], settings: RunSettings, times: np.ndarray
     ) -> tuple[dict[str, float], float]:
+        deadline = math.inf if settings.time_limit is None else settings.time_limit
+        deadline += time.perf_counter()
         recorded = list(dict.fromkeys(
             [o for _, o in SUMMARY_COLUMNS] + [n for n, _ in settings.samples]
             + [n for n, _ in settings.bounds]
@@ -337,6 +341,12 @@ class UnitSession:
             if k - checked >= CHECK_BLOCK:
                 check(k + 1)
                 checked = k + 1
+                if time.perf_counter() > deadline:
+                    raise RunFailed(
+                        f"stopped at t = {times[k]:g} s: longer than the time limit of "
+                        f"{settings.time_limit:g} s of wall time",
+                        float(times[k]),
+                    )
         check(times.size)
         return self._summarise(history, column, times, parameters, settings), float(times[-1])
 
@@ -773,6 +783,7 @@ def sweep(
     bounds: Mapping[str, float] | None = None,
     samples: Mapping[str, Sequence[float]] | None = None,
     settle_time: float | None = None,
+    time_limit: float | None = None,
     unit_values: Mapping[str, Mapping[str, float | int]] | None = None,
     workers: int = 1,
     scheduler: str | None = None,
@@ -792,6 +803,7 @@ def sweep(
     bounds          {output: largest |value|}: a run past it fails as diverged
     samples         {output: times}: columns "<output>@<time>" with the value at each time
     settle_time     start of the residual (default: the run's spinup.T_s)
+    time_limit      wall seconds after which a run is stopped and recorded as failed
     unit_values     {label: {name: value}}: start values of each unit under the swept ones
     workers         1: this process; more: a process pool of that size
     scheduler       "local" (a Dask LocalCluster of ``workers``) or a Dask scheduler address
@@ -817,6 +829,7 @@ def sweep(
         bounds=tuple((name, float(limit)) for name, limit in (bounds or {}).items()),
         samples=tuple((name, float(at)) for name, times in (samples or {}).items() for at in times),
         settle_time=None if settle_time is None else float(settle_time),
+        time_limit=None if time_limit is None else float(time_limit),
     )
     if stop_time is not None:
         late = [at for _, at in settings.samples if not start_time <= at <= stop_time]
@@ -1059,6 +1072,8 @@ def sweep_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="OUTPUT=LIMIT", help="fail a run if |OUTPUT| > LIMIT")  # fmt: skip
     parser.add_argument("--at", action="append", type=parse_assignment, default=[],
                         metavar="OUTPUT=TIMES", help="record OUTPUT at these times")  # fmt: skip
+    parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                        help="stop a run after this wall time (recorded as failed)")  # fmt: skip
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--scheduler", default=None, help="Dask scheduler address, or 'local'")
     parser.add_argument("--chunk-size", type=int, default=None)
@@ -1121,7 +1136,8 @@ def sweep_command(args: argparse.Namespace) -> int:
         found["units"], grid, unit_values=found["unit_values"],
         stop_time=args.stop_time if args.stop_time is not None else found["stop_time"],
         output_interval=args.output_interval or found["output_interval"],
-        bounds=bounds, samples=samples, workers=args.workers, scheduler=args.scheduler,
+        bounds=bounds, samples=samples, time_limit=args.time_limit,
+        workers=args.workers, scheduler=args.scheduler,
         chunk_size=args.chunk_size, output=folder / "sweep.csv",
         retry_failed=args.retry_failed, progress=not quiet,
     )  # fmt: skip

@@ -105,6 +105,14 @@ def test_failing_runs_are_recorded_and_the_others_complete(units: dict[str, Path
     assert "discard" in starved
 
 
+def test_time_limit_stops_a_long_run(units: dict[str, Path]) -> None:
+    # 2000 communication steps at 1 ms take far longer than 1 µs
+    (row,) = sweep({"kane": units["kane"]}, {"spinup.Omega_s": [4.0]}, stop_time=2.0,
+                   output_interval=0.001, time_limit=1e-6)  # fmt: skip
+    assert row["status"] == FAILED and "time limit" in row["message"]
+    assert 0.0 < row["end_time"] < 2.0
+
+
 def test_interrupted_sweep_resumes_without_repeating_or_losing_runs(
     units: dict[str, Path], tmp_path: Path
 ) -> None:
