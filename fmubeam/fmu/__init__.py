@@ -6,6 +6,7 @@ path = build_fmu(model, "beam.fmu", solver={"solver.method": 2})
 """
 
 from fmubeam.fmu.build import (
+    CacheNotWritableError,
     CompilerNotFoundError,
     FmuBuildError,
     UnitSources,
@@ -23,6 +24,7 @@ from fmubeam.fmu.variables import SOLVER_PARAMETER_NAMES, SOLVER_PARAMETERS
 __all__ = [
     "SOLVER_PARAMETERS",
     "SOLVER_PARAMETER_NAMES",
+    "CacheNotWritableError",
     "CompilerNotFoundError",
     "FmuBuildError",
     "UnitSources",

@@ -54,6 +54,10 @@ class FmuBuildError(RuntimeError):
     """The C compiler rejected a unit's sources."""
 
 
+class CacheNotWritableError(PermissionError):
+    """The unit cache directory cannot be written and holds no valid copy of the unit."""
+
+
 @dataclass(frozen=True)
 class UnitSources:
     """Everything a unit is made of, before compilation."""
@@ -338,7 +342,9 @@ def build_fmu(
     Parameters:
         model             the model to export
         path              where to put the .fmu; None returns the cached file itself
-        cache_dir         unit cache (default ``$FMUBEAM_CACHE`` or ``~/.cache/fmubeam/fmus``)
+        cache_dir         unit cache (default ``$FMUBEAM_CACHE`` or ``~/.cache/fmubeam/fmus``);
+                          a read-only cache serves the valid units it holds and raises
+                          CacheNotWritableError for any other
         model_identifier  C name of the unit (default: derived from ``model.name``)
         solver            start values of solver.* parameters, e.g. ``{"solver.method": 2}``
                           (over those in ``model.info["solver"]``)
@@ -349,6 +355,8 @@ def build_fmu(
         the path of the .fmu
     """
     sources = generate_unit_sources(model, model_identifier=model_identifier, solver=solver)
+    if path is not None and Path(path).is_dir():
+        raise IsADirectoryError(f"path {str(path)!r} is a folder: give the .fmu file to write")
     if not use_cache:
         if path is None:
             raise ValueError("use_cache=False needs an output path")
@@ -357,10 +365,19 @@ def build_fmu(
         return Path(path)
 
     cache = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-    cache.mkdir(parents=True, exist_ok=True)
     key = cache_key(sources, cc)
     entry = cache / f"{sources.model_identifier}-{key[:24]}.fmu"
     checksum = entry.with_suffix(".sha256")
+    if not _cache_writable(cache):
+        # a read-only cache (e.g. shared, filled beforehand) still serves the units it holds
+        if not _valid_cache_entry(entry, checksum):
+            raise CacheNotWritableError(
+                f"unit cache {cache} is not writable and has no valid {entry.name}: "
+                f"point cache_dir or ${CACHE_ENV} at a writable folder, or pass "
+                "use_cache=False with a path"
+            )
+        log.debug("unit %s found in the read-only cache", entry.name)
+        return _deliver(entry, path)
     with _exclusive_lock(entry.with_suffix(".lock")):
         if _valid_cache_entry(entry, checksum):
             log.debug("unit %s found in the cache", entry.name)
@@ -371,6 +388,22 @@ def build_fmu(
                 stream.write(_file_sha256(entry) + "\n")
             os.replace(temporary, checksum)
             log.info("built %s in %.2f s (compile)", entry.name, seconds)
+    return _deliver(entry, path)
+
+
+def _cache_writable(cache: Path) -> bool:
+    """Create the cache folder if needed; False if it exists but cannot be written."""
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+    except PermissionError:
+        return False
+    if not cache.is_dir():
+        raise NotADirectoryError(f"unit cache {cache} exists but is not a folder")
+    return os.access(cache, os.W_OK | os.X_OK)
+
+
+def _deliver(entry: Path, path: str | os.PathLike | None) -> Path:
+    """The cached unit itself, or an atomic copy of it at ``path``."""
     if path is None:
         return entry
     destination = Path(path)

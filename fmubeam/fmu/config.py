@@ -18,6 +18,11 @@ def _c_double(value: float) -> str:
     return text if any(c in text for c in ".e") else text + ".0"
 
 
+def _c_bound(value: float | None, missing: str) -> str:
+    """A min or max attribute as C; ``missing`` (+-HUGE_VAL) where the variable has none."""
+    return missing if value is None else _c_double(value)
+
+
 def _array(c_type: str, name: str, values: list[str]) -> str:
     body = ", ".join(values) if values else "0"
     return f"static const {c_type} {name}[UNIT_ALLOC_SIZE({len(values)})] = {{{body}}};"
@@ -56,6 +61,7 @@ def config_header(
         "#ifndef UNIT_CONFIG_H",
         "#define UNIT_CONFIG_H",
         "",
+        "#include <math.h>",
         f'#include "{EQUATIONS_NAME}.h"',
         "",
         "#define UNIT_ALLOC_SIZE(n) ((n) > 0 ? (n) : 1)",
@@ -91,6 +97,11 @@ def config_header(
         _array("double", "unit_state_nominal", [_c_double(v.nominal or 1.0) for v in states]),
         _array("double", "unit_input_start", [_c_double(v.start) for v in inputs]),
         _array("double", "unit_parameter_start", [_c_double(v.start) for v in parameters]),
+        "/* declared min and max: the wrapper refuses values outside them */",
+        _array("double", "unit_input_min", [_c_bound(v.min, "-HUGE_VAL") for v in inputs]),
+        _array("double", "unit_input_max", [_c_bound(v.max, "HUGE_VAL") for v in inputs]),
+        _array("double", "unit_parameter_min", [_c_bound(v.min, "-HUGE_VAL") for v in parameters]),
+        _array("double", "unit_parameter_max", [_c_bound(v.max, "HUGE_VAL") for v in parameters]),
         _array(
             "int",
             "unit_parameter_fixed",

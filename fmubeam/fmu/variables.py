@@ -47,6 +47,7 @@ SOLVER_PARAMETERS: tuple[SolverParameter, ...] = (
 )  # fmt: skip
 
 SOLVER_PARAMETER_NAMES = tuple(p.name for p in SOLVER_PARAMETERS)
+INT32_MAX = 2**31 - 1  # fmi2Integer is a C int
 
 
 @dataclass(frozen=True)
@@ -85,8 +86,12 @@ def solver_start_values(overrides: dict[str, float] | None = None) -> dict[str, 
             )
         parameter = next(p for p in SOLVER_PARAMETERS if p.name == name)
         number = float(value)
-        if parameter.type == "Integer" and number != int(number):
-            raise ValueError(f"{name} must be an integer, not {value!r}")
+        if parameter.type == "Integer" and not (
+            math.isfinite(number) and number == int(number) and abs(number) <= INT32_MAX
+        ):
+            raise ValueError(
+                f"{name} must be an integer of at most {INT32_MAX} (an FMI Integer), not {value!r}"
+            )
         if not math.isfinite(number) or number < parameter.min:
             raise ValueError(f"{name} = {value!r} is below its minimum {parameter.min}")
         if parameter.max is not None and number > parameter.max:

@@ -694,6 +694,17 @@ static int before_initialization_end(const Instance *inst) {
     return inst->s.phase == PHASE_INSTANTIATED || inst->s.phase == PHASE_INITIALIZATION_MODE;
 }
 
+/* Is v within the min and max declared in modelDescription.xml? */
+static int within(double v, double low, double high) {
+    return v >= low && v <= high;
+}
+
+static fmi2Status out_of_range(Instance *inst, const char *function, const char *name, double v,
+                               double low, double high) {
+    return fail(inst, function, "value %g for %s is outside its declared range [%g, %g]", v,
+                name, low, high);
+}
+
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
     BEGIN("fmi2SetReal", MASK_fmi2SetReal);
@@ -728,8 +739,18 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             case REAL_OUTPUT:
                 return fail(inst, f, "output %s is calculated and cannot be set",
                             unit_output_names[i]);
-            case REAL_INPUT: inst->s.u[i] = v; break;
+            case REAL_INPUT:
+                if (!within(v, unit_input_min[i], unit_input_max[i])) {
+                    return out_of_range(inst, f, unit_input_names[i], v, unit_input_min[i],
+                                        unit_input_max[i]);
+                }
+                inst->s.u[i] = v;
+                break;
             case REAL_PARAMETER:
+                if (!within(v, unit_parameter_min[i], unit_parameter_max[i])) {
+                    return out_of_range(inst, f, unit_parameter_names[i], v,
+                                        unit_parameter_min[i], unit_parameter_max[i]);
+                }
                 if (unit_parameter_fixed[i] && !before_initialization_end(inst)) {
                     return fail(inst, f,
                                 "parameter %s is fixed: it can only be set before "
@@ -876,6 +897,63 @@ static void fill_saved_state(const Instance *inst, SavedState *saved) {
     memcpy(&saved->state, &inst->s, sizeof(UnitState));
 }
 
+/* Phases an instance of each interface type can be saved in. */
+#define SAVABLE_PHASES_CS                                                                    \
+    (PHASE_INSTANTIATED | PHASE_INITIALIZATION_MODE | PHASE_STEP_COMPLETE | PHASE_STEP_FAILED | \
+     PHASE_STEP_CANCELED | PHASE_TERMINATED | PHASE_ERROR)
+#define SAVABLE_PHASES_ME                                                                    \
+    (PHASE_INSTANTIATED | PHASE_INITIALIZATION_MODE | PHASE_EVENT_MODE |                     \
+     PHASE_CONTINUOUS_TIME_MODE | PHASE_TERMINATED | PHASE_ERROR)
+
+static int finite_all(const double *v, int n) {
+    for (int i = 0; i < n; i++) {
+        if (!isfinite(v[i])) return 0;
+    }
+    return 1;
+}
+
+static int within_all(const double *v, const double *low, const double *high, int n) {
+    for (int i = 0; i < n; i++) {
+        if (!within(v[i], low[i], high[i])) return 0;
+    }
+    return 1;
+}
+
+static int finite_non_negative(double v) {
+    return isfinite(v) && v >= 0.0;
+}
+
+/* Why the content of a saved state (header already checked) is not a state this unit can
+ * reach, or NULL if it is: a damaged or forged serialized state is refused, not run. */
+static const char *state_content_problem(const UnitState *s) {
+    const int savable = s->fmu_type == fmi2CoSimulation ? SAVABLE_PHASES_CS : SAVABLE_PHASES_ME;
+    const int phase_is_one_bit = s->phase > 0 && (s->phase & (s->phase - 1)) == 0;
+    if (!phase_is_one_bit || !(s->phase & savable)) {
+        return "the FMU state is damaged: unknown phase";
+    }
+    if (!isfinite(s->time) || !finite_all(s->x, UNIT_NX) || !finite_all(s->u, UNIT_NU) ||
+        !finite_all(s->p, UNIT_NP)) {
+        return "the FMU state is damaged: time, a state, an input or a parameter is not finite";
+    }
+    if (!within_all(s->u, unit_input_min, unit_input_max, UNIT_NU) ||
+        !within_all(s->p, unit_parameter_min, unit_parameter_max, UNIT_NP)) {
+        return "the FMU state is damaged: an input or a parameter is outside its declared range";
+    }
+    if (!finite_non_negative(s->solver_step) || !(s->solver_rtol > 0.0 && s->solver_rtol <= 1.0) ||
+        !(isfinite(s->solver_atol) && s->solver_atol > 0.0) ||
+        s->solver_method < ODE_METHOD_RK4 || s->solver_method > ODE_METHOD_RADAU5 ||
+        s->solver_substeps < 1 || s->solver_max_steps < 1 || s->last_step_status < fmi2OK ||
+        s->last_step_status > fmi2Pending) {
+        return "the FMU state is damaged: a solver setting is out of range";
+    }
+    if (!finite_non_negative(s->ode_memory.h_next) ||
+        !finite_non_negative(s->ode_memory.h_previous) ||
+        !finite_non_negative(s->ode_memory.error_previous)) {
+        return "the FMU state is damaged: the solver's step-size history is not valid";
+    }
+    return NULL;
+}
+
 /* Why a saved state cannot be used by this instance, or NULL if it can. */
 static const char *saved_state_problem(const Instance *inst, const SavedState *saved) {
     if (memcmp(saved->magic, STATE_MAGIC, sizeof(STATE_MAGIC)) != 0) {
@@ -892,7 +970,7 @@ static const char *saved_state_problem(const Instance *inst, const SavedState *s
         return "the FMU state was taken from an instance of the other interface type "
                "(Co-Simulation / Model Exchange)";
     }
-    return NULL;
+    return state_content_problem(&saved->state);
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
@@ -1029,6 +1107,12 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
             default:
                 return fail(inst, f, "unknown value reference %u is not a derivative, state "
                             "or output", (unsigned)vUnknown_ref[k]);
+        }
+        if (!isfinite(dvUnknown[k])) {
+            log_message(inst, fmi2Discard, LOG_STATUS_DISCARD, "%s: the derivative of value "
+                        "reference %u is not finite (seeds too large?)", f,
+                        (unsigned)vUnknown_ref[k]);
+            status = worst(status, fmi2Discard);
         }
     }
     return status;
