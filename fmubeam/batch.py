@@ -237,10 +237,14 @@ class UnitSession:
         outside = [at for _, at in settings.samples if not start <= at <= stop]
         if outside:
             raise ValueError(f"sample times {outside} lie outside [{start:g}, {stop:g}] s")
-        extra = [stop] + [at for _, at in settings.samples]
-        times = np.unique(np.concatenate([times, extra]))
-        keep = np.concatenate([[True], np.diff(times) > 1e-9 * max(1.0, abs(stop))])
-        return times[keep]
+        tolerance = 1e-9 * max(1.0, abs(stop))
+        for at in [stop] + [at for _, at in settings.samples]:  # land exactly on these
+            nearest = int(np.argmin(np.abs(times - at)))
+            if abs(times[nearest] - at) <= tolerance:
+                times[nearest] = at
+            else:
+                times = np.insert(times, int(np.searchsorted(times, at)), at)
+        return times
 
     def run(self, parameters: Mapping[str, float | int], settings: RunSettings) -> Row:
         """Simulate once; returns the summary columns and the status columns."""
