@@ -90,6 +90,7 @@ def solver_start_values(method: str, setting: float) -> dict[str, float]:
 # -- the C driver ----------------------------------------------------------------------
 
 DRIVER_SOURCE = r"""
+#define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
@@ -111,22 +112,24 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     va_end(args);
 }
 
-static double now(void) {
+static double clock_seconds(clockid_t clock) {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(clock, &ts);
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
 /* Run a Co-Simulation unit `repeats` times from t = 0 to n_steps * interval.
    Returns the status of the last run (0 = all steps OK). outputs holds
    (n_steps + 1) x n_out values of the last run; failed_step the step that failed (or -1);
-   best_seconds the shortest time of the doStep/GetReal loop over the repeats. */
+   best_seconds the shortest wall time of the doStep/GetReal loop over the repeats and
+   best_cpu_seconds its shortest CPU time (of this thread: what other load cannot inflate). */
 int run_unit(const char *library, const char *guid, int n_steps, double interval,
              int n_real, const unsigned *real_vr, const double *real_values,
              int n_int, const unsigned *int_vr, const int *int_values,
              int n_in, const unsigned *in_vr, const double *in_values,
              int n_out, const unsigned *out_vr, double *outputs,
-             int repeats, double *best_seconds, int *failed_step, char *message) {
+             int repeats, double *best_seconds, double *best_cpu_seconds, int *failed_step,
+             char *message) {
     void *handle = dlopen(library, RTLD_NOW | RTLD_LOCAL);
     if (!handle) { snprintf(message, 1024, "dlopen: %s", dlerror()); return 4; }
 #define SYMBOL(type, name) (type *)dlsym(handle, name)
@@ -144,6 +147,7 @@ int run_unit(const char *library, const char *guid, int n_steps, double interval
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     int status = 0;
     *best_seconds = INFINITY;
+    *best_cpu_seconds = INFINITY;
     message[0] = 0;
     for (int r = 0; r < repeats; r++) {
         last_message[0] = 0;
@@ -165,7 +169,8 @@ int run_unit(const char *library, const char *guid, int n_steps, double interval
             free_instance(c);
             return 3;
         }
-        const double started = now();
+        const double started = clock_seconds(CLOCK_MONOTONIC);
+        const double cpu_started = clock_seconds(CLOCK_THREAD_CPUTIME_ID);
         for (int k = 0; k < n_steps; k++) {
             if (n_in) set_real(c, in_vr, n_in, in_values + (size_t)k * n_in);
             const fmi2Status step = do_step(c, k * interval, interval, fmi2True);
@@ -177,8 +182,10 @@ int run_unit(const char *library, const char *guid, int n_steps, double interval
             }
             get_real(c, out_vr, n_out, outputs + (size_t)(k + 1) * n_out);
         }
-        const double elapsed = now() - started;
+        const double elapsed = clock_seconds(CLOCK_MONOTONIC) - started;
+        const double cpu = clock_seconds(CLOCK_THREAD_CPUTIME_ID) - cpu_started;
         if (elapsed < *best_seconds) *best_seconds = elapsed;
+        if (cpu < *best_cpu_seconds) *best_cpu_seconds = cpu;
         free_instance(c);
         if (status) break;
     }
@@ -226,7 +233,8 @@ class DriverRun:
     """What one C-driven run returned."""
 
     status: int  # 0 = every step OK, 2 = fmi2Discard, 3 = fmi2Error
-    seconds: float  # shortest doStep loop over the repeats
+    seconds: float  # shortest wall time of the doStep loop over the repeats
+    cpu_seconds: float  # shortest CPU time of that loop (this thread only)
     time: np.ndarray
     outputs: dict[str, np.ndarray]
     failed_step: int
@@ -313,6 +321,7 @@ class CUnit:
         result = np.full((n_steps + 1) * len(outputs), np.nan)
         result_buffer = result.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         seconds = ctypes.c_double()
+        cpu_seconds = ctypes.c_double()
         failed_step = ctypes.c_int()
         message = ctypes.create_string_buffer(1024)
         status = _DRIVER.run_unit(
@@ -334,6 +343,7 @@ class CUnit:
             result_buffer,
             ctypes.c_int(repeats),
             ctypes.byref(seconds),
+            ctypes.byref(cpu_seconds),
             ctypes.byref(failed_step),
             message,
         )
@@ -341,6 +351,7 @@ class CUnit:
         return DriverRun(
             status=int(status),
             seconds=float(seconds.value),
+            cpu_seconds=float(cpu_seconds.value),
             time=np.arange(n_steps + 1) * interval,
             outputs={name: table[:, i] for i, name in enumerate(outputs)},
             failed_step=int(failed_step.value),
@@ -355,13 +366,13 @@ def time_fmpy(
     interval: float = 0.01,
     output: Sequence[str] = ("tip.v",),
     repeats: int = 3,
-) -> tuple[float, np.ndarray | None, str]:
-    """Shortest wall time of ``repeats`` FMPy runs with a reused instance, the last result
-    (None if the unit reported a failure) and the failure message."""
-    best = math.inf
+) -> tuple[float, float, np.ndarray | None, str]:
+    """Shortest wall and CPU time of ``repeats`` FMPy runs with a reused instance, the last
+    result (None if the unit reported a failure) and the failure message."""
+    best = best_cpu = math.inf
     result = None
     for _ in range(repeats):
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.thread_time()
         try:
             result = runner.simulate(
                 start_values=start_values,
@@ -370,9 +381,10 @@ def time_fmpy(
                 output=list(output),
             )
         except Exception as error:  # the unit returned fmi2Discard/fmi2Error
-            return math.inf, None, str(error)
+            return math.inf, math.inf, None, str(error)
         best = min(best, time.perf_counter() - started)
-    return best, result, ""
+        best_cpu = min(best_cpu, time.thread_time() - cpu_started)
+    return best, best_cpu, result, ""
 
 
 # -- the reference ---------------------------------------------------------------------
@@ -498,15 +510,16 @@ def solve_ivp_timer(
     return run
 
 
-def best_time(run: Callable[[], np.ndarray], repeats: int) -> tuple[float, np.ndarray]:
-    """Shortest wall time of ``repeats`` calls and the last result."""
-    best = math.inf
+def best_time(run: Callable[[], np.ndarray], repeats: int) -> tuple[float, float, np.ndarray]:
+    """Shortest wall and CPU time of ``repeats`` calls and the last result."""
+    best = best_cpu = math.inf
     result = np.array([])
     for _ in range(repeats):
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.thread_time()
         result = run()
         best = min(best, time.perf_counter() - started)
-    return best, result
+        best_cpu = min(best_cpu, time.thread_time() - cpu_started)
+    return best, best_cpu, result
 
 
 def write_markdown_table(rows: list[dict], columns: Sequence[str], formats: dict[str, str]) -> str:

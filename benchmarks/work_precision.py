@@ -82,6 +82,10 @@ QUICK_GRID = {
     "solve_ivp": (1e-6,),
     "peer_models": (("kane", 4), ("vigneron", 4)),
 }
+# Decisions use CPU times: the machine is shared, and the CPU time of the thread doing the
+# work is what other load does not inflate (wall times are reported next to them).
+UNIT_TIME = "c_cpu_s"
+PEER_TIME = "fmpy_cpu_s"
 SLOW_RUN_S = 0.5  # runs longer than this are timed once: the noise is small against them
 FIELDS = (
     "case",
@@ -95,7 +99,9 @@ FIELDS = (
     "error_ref",
     "error_solver",
     "c_s",
+    "c_cpu_s",
     "fmpy_s",
+    "fmpy_cpu_s",
     "build_s",
     "message",
 )
@@ -152,7 +158,9 @@ def measure_units(grid: dict, stop_time: float, repeats: int) -> list[dict]:
                                 "error_ref": math.inf,
                                 "error_solver": math.inf,
                                 "c_s": math.inf,
+                                "c_cpu_s": math.inf,
                                 "fmpy_s": math.inf,
+                                "fmpy_cpu_s": math.inf,
                             }
                             if run.silent_nonfinite:
                                 row["status"] = -1
@@ -165,7 +173,8 @@ def measure_units(grid: dict, stop_time: float, repeats: int) -> list[dict]:
                                         run.time, tip, tight.time, tight.outputs["tip.v"]
                                     )
                                 row["c_s"] = run.seconds
-                                row["fmpy_s"], _, _ = time_fmpy(
+                                row["c_cpu_s"] = run.cpu_seconds
+                                row["fmpy_s"], row["fmpy_cpu_s"], _, _ = time_fmpy(
                                     runner,
                                     start,
                                     stop_time,
@@ -202,7 +211,7 @@ def measure_peers(grid: dict, stop_time: float, repeats: int) -> list[dict]:
                         )
                     )
             for name, rtol, run in peers:
-                seconds, tip = best_time(run, repeats if name == "CVODES" else 1)
+                seconds, cpu_seconds, tip = best_time(run, repeats if name == "CVODES" else 1)
                 rows.append(
                     {
                         "case": omega,
@@ -216,7 +225,9 @@ def measure_peers(grid: dict, stop_time: float, repeats: int) -> list[dict]:
                         "error_ref": max_error(ref_t, tip, ref_t, ref_v),
                         "error_solver": max_error(ref_t, tip, ref_t, tight),
                         "c_s": math.nan,
+                        "c_cpu_s": math.nan,
                         "fmpy_s": seconds,
+                        "fmpy_cpu_s": cpu_seconds,
                         "build_s": 0.0,
                         "message": "",
                     }
@@ -226,7 +237,7 @@ def measure_peers(grid: dict, stop_time: float, repeats: int) -> list[dict]:
                     f"error {rows[-1]['error_solver']:.2e}",
                     flush=True,
                 )
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.thread_time()
         coarse = simulate_reference(
             preset("kane1987"),
             HubMotion("spinup", Omega_s=omega),
@@ -248,7 +259,9 @@ def measure_peers(grid: dict, stop_time: float, repeats: int) -> list[dict]:
                 "error_ref": max_error(coarse.t, coarse.tip_v, ref_t, ref_v),
                 "error_solver": math.nan,
                 "c_s": math.nan,
+                "c_cpu_s": math.nan,
                 "fmpy_s": time.perf_counter() - started,
+                "fmpy_cpu_s": time.thread_time() - cpu_started,
                 "build_s": 0.0,
                 "message": "",
             }
@@ -270,7 +283,12 @@ def finite(rows: list[dict], key: str) -> list[dict]:
 
 
 def plot_case(
-    rows: list[dict], peers: list[dict], omega: float, error_key: str, path: Path
+    rows: list[dict],
+    peers: list[dict],
+    omega: float,
+    error_key: str,
+    path: Path,
+    stop_time: float,
 ) -> None:
     """Error against C run time, a line per formulation-solver pair, a panel per mode count."""
     case_rows = [r for r in finite(rows, error_key) if r["case"] == omega]
@@ -280,12 +298,12 @@ def plot_case(
     figure, axes = plt.subplots(
         1, len(mode_counts), figsize=(5.2 * len(mode_counts), 4.8), sharey=True, squeeze=False
     )
-    front = pareto_front([(r["c_s"], r[error_key]) for r in case_rows])
+    front = pareto_front([(r[UNIT_TIME], r[error_key]) for r in case_rows])
     for axis, inplane in zip(axes[0], mode_counts, strict=True):
         for key in formulations.KEYS:
             for solver, style in styles.items():
                 points = sorted(
-                    (r["c_s"], r[error_key])
+                    (r[UNIT_TIME], r[error_key])
                     for r in case_rows
                     if r["formulation"] == key and r["solver"] == solver and r["inplane"] == inplane
                 )
@@ -314,12 +332,12 @@ def plot_case(
         ]
         for r in peer_points:
             marker = "s" if r["solver"] == "CVODES" else "^"
-            axis.loglog(r["fmpy_s"], r[error_key], marker, color="grey", ms=5)
+            axis.loglog(r[PEER_TIME], r[error_key], marker, color="grey", ms=5)
         if peer_points:
             axis.plot([], [], "s", color="grey", label="CVODES (same eqs)")
             axis.plot([], [], "^", color="grey", label="solve_ivp (same eqs)")
         axis.set_title(f"{inplane} in-plane modes")
-        axis.set_xlabel("C integration time of 30 s (s)")
+        axis.set_xlabel(f"C integration CPU time of {stop_time:g} s (s)")
         axis.grid(True, which="both", alpha=0.3)
     top = 2.0
     axes[0][0].set_ylim(1e-8 if error_key == "error_solver" else 1e-5, top)
@@ -343,7 +361,11 @@ def plot_case(
 
 
 def cheapest(
-    rows: list[dict], budget: float, error_key: str = "error_ref", time_key: str = "c_s", **match
+    rows: list[dict],
+    budget: float,
+    error_key: str = "error_ref",
+    time_key: str = UNIT_TIME,
+    **match,
 ) -> dict | None:
     """The fastest successful row within the budget among rows matching ``match``."""
     chosen = [
@@ -369,8 +391,8 @@ def combined_rows(rows: list[dict]) -> list[dict]:
         first["case"] = "both"
         first["status"] = max(r["status"] for r in group)
         first["error_ref"] = max(r["error_ref"] for r in group)
-        first["c_s"] = sum(r["c_s"] for r in group) / len(group)
-        first["fmpy_s"] = sum(r["fmpy_s"] for r in group) / len(group)
+        for key in ("c_s", "c_cpu_s", "fmpy_s", "fmpy_cpu_s"):
+            first[key] = sum(r[key] for r in group) / len(group)
         combined.append(first)
     return combined
 
@@ -386,7 +408,7 @@ def recommendation_entry(row: dict | None, floor: float) -> dict:
         "solver": {k: v for k, v in settings.items() if k != "solver.max_steps"},
         "solver_name": row["solver"],
         "max_error_m": row["error_ref"],
-        "c_seconds_per_30s": row["c_s"],
+        "c_cpu_seconds": row[UNIT_TIME],
     }
 
 
@@ -430,7 +452,7 @@ def write_recommendations(table: dict, stop_time: float, quick: bool) -> None:
         "# Recommended unit for an error budget",
         "",
         "Generated by `benchmarks/work_precision.py`" + (" (quick grid)" if quick else "") + ": "
-        f"the cheapest unit (C integration time of {stop_time:g} s) whose largest in-plane "
+        f"the cheapest unit (C integration CPU time of {stop_time:g} s) whose largest in-plane "
         "tip-deflection error against the converged reference stays within the budget. "
         "`kane_spinup` must meet it at both Ω_s = 4 and 10 rad/s (T_s = 15 s).",
         "",
@@ -458,7 +480,7 @@ def write_recommendations(table: dict, stop_time: float, quick: bool) -> None:
             lines.append(
                 f"| {case} | {budget} | {entry['formulation']} | {entry['modes']['inplane']}/"
                 f"{entry['modes']['axial']} | {solver} | {entry['max_error_m']:.2e} | "
-                f"{entry['c_seconds_per_30s']:.4f} |"
+                f"{entry['c_cpu_seconds']:.4f} |"
             )
     (RESULTS_DIR / "recommendation.md").write_text("\n".join(lines) + "\n")
     RECOMMENDATIONS_MODULE.write_text(
@@ -480,35 +502,35 @@ def peer_ratios(rows: list[dict], peers: list[dict], budget: float) -> list[str]
             {(p["formulation"], p["inplane"]) for p in peers if p["inplane"] > 0}
         ):
             same = {"case": omega, "formulation": key, "inplane": inplane}
-            unit = cheapest(rows, budget, "error_solver", "c_s", **same)
-            unit_fmpy = cheapest(rows, budget, "error_solver", "fmpy_s", **same)
+            unit = cheapest(rows, budget, "error_solver", UNIT_TIME, **same)
+            unit_fmpy = cheapest(rows, budget, "error_solver", PEER_TIME, **same)
             peer_rows = [p for p in peers if all(p[k] == v for k, v in same.items())]
             cvodes = cheapest(
-                [p for p in peer_rows if p["solver"] == "CVODES"], budget, "error_solver", "fmpy_s"
+                [p for p in peer_rows if p["solver"] == "CVODES"], budget, "error_solver", PEER_TIME
             )
             ivp = cheapest(
                 [p for p in peer_rows if p["solver"].startswith("solve_ivp")],
                 budget,
                 "error_solver",
-                "fmpy_s",
+                PEER_TIME,
             )
             if unit is None:
                 lines.append(f"Ω_s={omega:g} {key}/{inplane}: no unit within {budget:g} m")
                 continue
             text = (
                 f"Ω_s={omega:g} {key}/{inplane} modes, integration error ≤ {budget:g} m: "
-                f"unit C {unit['c_s'] * 1e3:.1f} ms ({unit['solver']} "
+                f"unit C {unit[UNIT_TIME] * 1e3:.1f} ms ({unit['solver']} "
                 f"{setting_label(unit['solver'], unit['setting'])}), unit via FMPy "
-                f"{unit_fmpy['fmpy_s'] * 1e3:.1f} ms"
+                f"{unit_fmpy[PEER_TIME] * 1e3:.1f} ms"
             )
             for name, peer in (("CVODES", cvodes), ("solve_ivp", ivp)):
                 if peer is None:
                     text += f"; {name}: none within budget"
                 else:
                     text += (
-                        f"; {name} {peer['fmpy_s'] * 1e3:.0f} ms ({peer['solver']} rtol "
-                        f"{peer['setting']:g}) = {peer['fmpy_s'] / unit['c_s']:.0f}x C, "
-                        f"{peer['fmpy_s'] / unit_fmpy['fmpy_s']:.1f}x FMPy"
+                        f"; {name} {peer[PEER_TIME] * 1e3:.0f} ms ({peer['solver']} rtol "
+                        f"{peer['setting']:g}) = {peer[PEER_TIME] / unit[UNIT_TIME]:.0f}x C, "
+                        f"{peer[PEER_TIME] / unit_fmpy[PEER_TIME]:.1f}x FMPy"
                     )
             lines.append(text)
     return lines
@@ -534,9 +556,10 @@ def stiff_ratios(rows: list[dict]) -> list[str]:
                     continue
                 lines.append(
                     f"Ω_s={omega:g}, budget {error_budget:g} m vs reference: {key} Radau5 "
-                    f"{stiff['c_s'] * 1e3:.1f} ms ({stiff['inplane']} modes) vs cheapest "
-                    f"{overall['formulation']} {overall['solver']} {overall['c_s'] * 1e3:.1f} ms "
-                    f"= {stiff['c_s'] / overall['c_s']:.1f}x"
+                    f"{stiff[UNIT_TIME] * 1e3:.1f} ms ({stiff['inplane']} modes) vs cheapest "
+                    f"{overall['formulation']} {overall['solver']} "
+                    f"{overall[UNIT_TIME] * 1e3:.1f} ms "
+                    f"= {stiff[UNIT_TIME] / overall[UNIT_TIME]:.1f}x"
                 )
     return lines
 
@@ -552,7 +575,17 @@ def write_csv(rows: list[dict], path: Path) -> None:
 def read_csv(path: Path) -> list[dict]:
     """Rows written by :func:`write_csv`, with their numbers back."""
     integers = ("inplane", "axial", "states", "status")
-    numbers = ("case", "setting", "error_ref", "error_solver", "c_s", "fmpy_s", "build_s")
+    numbers = (
+        "case",
+        "setting",
+        "error_ref",
+        "error_solver",
+        "c_s",
+        "c_cpu_s",
+        "fmpy_s",
+        "fmpy_cpu_s",
+        "build_s",
+    )
     rows = []
     with path.open() as handle:
         for row in csv.DictReader(handle):
@@ -597,12 +630,15 @@ def main() -> None:
                 omega,
                 error_key,
                 RESULTS_DIR / f"work_precision{suffix}_Omega{omega:g}_{name}.png",
+                args.stop_time,
             )
 
     summary = ["# Work-precision summary" + (" (quick grid)" if args.quick else ""), ""]
     summary.append(
         f"Kane's spin-up to {args.stop_time:g} s, 0.01 s communication step; "
-        f"times are the minimum of {repeats} repeats on a shared 2-core machine."
+        f"times are the minimum of {repeats} repeats on a shared 2-core machine; comparisons "
+        "use CPU times (c_cpu_s of the C loop, fmpy_cpu_s of a whole FMPy or peer run), "
+        "wall times are given next to them."
     )
     summary.append("")
     for budget in (1e-4, 1e-6):
@@ -613,9 +649,9 @@ def main() -> None:
         summary.append(f"## Pareto front, Ω_s = {omega:g} rad/s (error vs reference)")
         summary.append("")
         case_rows = [r for r in finite(rows, "error_ref") if r["case"] == omega]
-        front = pareto_front([(r["c_s"], r["error_ref"]) for r in case_rows])
+        front = pareto_front([(r[UNIT_TIME], r["error_ref"]) for r in case_rows])
         front_rows = [
-            next(r for r in case_rows if (r["c_s"], r["error_ref"]) == point) for point in front
+            next(r for r in case_rows if (r[UNIT_TIME], r["error_ref"]) == point) for point in front
         ]
         for r in front_rows:
             r["setting_text"] = setting_label(r["solver"], r["setting"])
@@ -630,9 +666,17 @@ def main() -> None:
                     "setting_text",
                     "error_ref",
                     "c_s",
+                    "c_cpu_s",
                     "fmpy_s",
+                    "fmpy_cpu_s",
                 ],
-                {"error_ref": ".2e", "c_s": ".4f", "fmpy_s": ".4f"},
+                {
+                    "error_ref": ".2e",
+                    "c_s": ".4f",
+                    "c_cpu_s": ".4f",
+                    "fmpy_s": ".4f",
+                    "fmpy_cpu_s": ".4f",
+                },
             )
         )
         summary.append("Peers (same equations):")
@@ -648,8 +692,15 @@ def main() -> None:
                     "error_ref",
                     "error_solver",
                     "fmpy_s",
+                    "fmpy_cpu_s",
                 ],
-                {"error_ref": ".2e", "error_solver": ".2e", "fmpy_s": ".3f", "setting": "g"},
+                {
+                    "error_ref": ".2e",
+                    "error_solver": ".2e",
+                    "fmpy_s": ".3f",
+                    "fmpy_cpu_s": ".3f",
+                    "setting": "g",
+                },
             )
         )
     bugs = [r for r in rows if r["status"] == -1]
