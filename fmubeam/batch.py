@@ -810,7 +810,9 @@ def sweep(
     time_limit      wall seconds after which a run is stopped and recorded as failed
     unit_values     {label: {name: value}}: start values of each unit under the swept ones
     workers         1: this process; more: a process pool of that size
-    scheduler       "local" (a Dask LocalCluster of ``workers``) or a Dask scheduler address
+    scheduler       "local" (a Dask LocalCluster of ``workers``) or a Dask scheduler address;
+                    a LocalCluster spawns its workers, so a script calls this under
+                    ``if __name__ == "__main__":``
     chunk_size      runs per task (default: about eight tasks per worker, at most 32)
     output          CSV file: rows appended as they arrive; the runs already in it are not
                     redone (``retry_failed`` redoes the failed ones)
