@@ -5,6 +5,7 @@
     fmubeam simulate models/kane_free_hub.toml
     fmubeam info models/kane_spinup.toml  # what the scene's units keep and drop
     fmubeam formulations                  # the table of formulations
+    fmubeam optimize kane_free_hub --hub-inertia 400   # an optimal spin-up torque
 
 Exit codes: 0 success, 1 the work failed (compiler, solver, files), 2 bad usage or a bad
 scene. A subcommand is a function registered with :func:`command`; its arguments come from
@@ -394,6 +395,26 @@ def demo(args: argparse.Namespace) -> int:
         print(f"  {s.formulation:16} {verdict}")
     print(f"wrote {result.figure}, {result.csv}, {result.report} in {result.seconds:.1f} s")
     return EXIT_OK
+
+
+# -- optimize -----------------------------------------------------------------------------
+
+
+def _optimize_arguments(parser: argparse.ArgumentParser) -> None:
+    from .optimal_cli import optimize_arguments
+
+    optimize_arguments(parser)
+
+
+@command(
+    "optimize",
+    "optimal spin-up torque of a free hub (IPOPT), replayed on the unit",
+    _optimize_arguments,
+)
+def optimize(args: argparse.Namespace) -> int:
+    from .optimal_cli import optimize_command
+
+    return optimize_command(args)
 
 
 # -- entry point --------------------------------------------------------------------------
