@@ -6,6 +6,7 @@
     fmubeam info models/kane_spinup.toml  # what the scene's units keep and drop
     fmubeam formulations                  # the table of formulations
     fmubeam optimize kane_free_hub --hub-inertia 400   # an optimal spin-up torque
+    fmubeam cosim slew -o out             # bus + appendages + controller + wheel
 
 Exit codes: 0 success, 1 the work failed (compiler, solver, files), 2 bad usage or a bad
 scene. A subcommand is a function registered with :func:`command`; its arguments come from
@@ -19,7 +20,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 EXIT_OK = 0
@@ -112,19 +113,11 @@ def _stop_time_argument(parser: argparse.ArgumentParser) -> None:
 
 def _load(args: argparse.Namespace):
     """The scene of ``args.scene``, narrowed to ``args.formulations`` if given."""
-    from .scene import SceneError, load_scene
+    from .scene import load_scene
 
     scene = load_scene(args.scene)
     chosen = getattr(args, "formulations", None)
-    if chosen:
-        missing = [key for key in chosen if key not in scene.formulations]
-        if missing:
-            raise SceneError(
-                f"{scene.source}: formulation(s) {', '.join(missing)} are not in the scene; "
-                f"it has: {', '.join(scene.formulations)}"
-            )
-        scene = replace(scene, formulations=tuple(chosen))
-    return scene
+    return scene.only(chosen) if chosen else scene
 
 
 def _quiet(args: argparse.Namespace) -> bool:
@@ -415,6 +408,24 @@ def optimize(args: argparse.Namespace) -> int:
     from .optimal_cli import optimize_command
 
     return optimize_command(args)
+
+
+# -- cosim --------------------------------------------------------------------------------
+
+
+def _cosim_arguments(parser: argparse.ArgumentParser) -> None:
+    from .cosim import cosim_arguments
+
+    cosim_arguments(parser)
+
+
+@command(
+    "cosim", "co-simulate a system of units (an .ssp file or a built-in study)", _cosim_arguments
+)
+def cosim(args: argparse.Namespace) -> int:
+    from .cosim import cosim_command
+
+    return cosim_command(args)
 
 
 # -- entry point --------------------------------------------------------------------------

@@ -856,14 +856,11 @@ def built_in_system(name: str) -> System:
     raise ValueError(f"unknown system {name!r}: give an .ssp file or one of {BUILT_IN_SYSTEMS}")
 
 
-def add_cosim_parser(subparsers):
-    """Register ``cosim`` on an ``argparse`` subparsers object."""
-    parser = subparsers.add_parser(
-        "cosim",
-        help="co-simulate a system of units (an .ssp file or a built-in study)",
-        description="Co-simulate the units of an SSP file with a fixed-step master and write "
-        "the result (result.csv) and figures (cosim.png) to the output folder.",
-    )
+COSIM_HELP = "co-simulate a system of units (an .ssp file or a built-in study)"
+
+
+def cosim_arguments(parser) -> None:
+    """The arguments of ``fmubeam cosim`` on an ``argparse`` parser."""
     parser.add_argument(
         "system", help=f".ssp file, or a built-in study: {', '.join(BUILT_IN_SYSTEMS)}"
     )
@@ -884,6 +881,17 @@ def add_cosim_parser(subparsers):
         help="iterative coupling: relative residual tolerance (1e-10)",
     )
     parser.add_argument("-o", "--output", default="cosim-out", help="output folder")
+
+
+def add_cosim_parser(subparsers):
+    """Register ``cosim`` on an ``argparse`` subparsers object (handler: ``args.handler``)."""
+    parser = subparsers.add_parser(
+        "cosim",
+        help=COSIM_HELP,
+        description="Co-simulate the units of an SSP file with a fixed-step master and write "
+        "the result (result.csv) and figures (cosim.png) to the output folder.",
+    )
+    cosim_arguments(parser)
     parser.set_defaults(handler=cosim_command)
     return parser
 
