@@ -100,7 +100,7 @@ def run_demo(
                 f"unknown formulation(s) {', '.join(unknown)}; "
                 f"known: {', '.join(formulations.KEYS)}"
             )
-        scene = replace(scene, formulations=tuple(formulation_keys))
+        scene = scene.only(formulation_keys)
     if scene.hub.kind != "spinup" or "tip.v" not in (scene.outputs or ("tip.v",)):
         raise SceneError(f"{scene.source}: the demo needs a spin-up scene with output tip.v")
     if stop_time is not None:

@@ -50,7 +50,7 @@ from __future__ import annotations
 import math
 import time
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -154,6 +154,31 @@ class Scene:
     inputs: dict[str, Signal] = field(default_factory=dict)
     start: str = "rest"
     source: str = "<scene>"
+
+    def only(self, keys: Sequence[str]) -> Scene:
+        """The same scene with only the formulations ``keys`` (each must be in the scene).
+
+        Outputs that none of the remaining formulations can compute are left out (a list
+        of outputs is checked against the scene's formulations together).
+        """
+        missing = [key for key in keys if key not in self.formulations]
+        if missing or not keys:
+            raise SceneError(
+                f"{self.source}: formulation(s) {', '.join(missing) or '(none)'} not in the "
+                f"scene; it has: {', '.join(self.formulations)}"
+            )
+        outputs = self.outputs
+        if outputs is not None:
+
+            def computable(name: str, chosen: Sequence[str]) -> bool:
+                return any(name in available_outputs(k, self.hub, self.modes) for k in chosen)
+
+            outputs = tuple(
+                name
+                for name in outputs
+                if computable(name, keys) or not computable(name, self.formulations)
+            )
+        return replace(self, formulations=tuple(keys), outputs=outputs)
 
     def unit_name(self, formulation: str) -> str:
         return f"{self.name}_{formulation}"

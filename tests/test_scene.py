@@ -1,0 +1,334 @@
+"""Scenes: the shipped files build, validate and simulate; bad files fail clearly; pruning
+keeps the physics."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.fmi2 import FMU2Model
+from fmpy.validation import validate_fmu
+
+from fmubeam import formulations
+from fmubeam.assembly import build_model
+from fmubeam.fmu import build_fmu
+from fmubeam.hub import HubMotion, kane_spinup
+from fmubeam.modes import Modes
+from fmubeam.pysim import simulate_model
+from fmubeam.scene import (
+    SceneError,
+    build_scene_units,
+    load_scene,
+    shipped_scenes,
+    simulate_scene,
+)
+
+SCENES = {path.stem: path for path in shipped_scenes()}
+
+GOOD_SCENE = """\
+formulation = "kane"
+outputs = ["tip.v", "hub.torque"]
+fixed = ["hub.R", "hub.J"]
+
+[beam]
+preset = "kane1987"
+
+[hub]
+kind = "spinup"
+Omega_s = 4.0
+T_s = 15.0
+
+[modes]
+inplane = 2
+
+[solver]
+method = "radau"
+
+[simulation]
+stop_time = 2.0
+output_interval = 0.1
+"""
+
+
+@pytest.fixture(scope="session")
+def unit_cache(fmu_cache_dir) -> str:
+    """The unit cache shared by the tests ($FMUBEAM_CACHE when set, as CI does)."""
+    return os.environ.get("FMUBEAM_CACHE") or str(fmu_cache_dir)
+
+
+def _unit_cases():
+    """Every formulation of the main scene; the first and nonlinear of the others."""
+    for name, path in SCENES.items():
+        scene = load_scene(path)
+        keys = list(scene.formulations)
+        if name != "kane_spinup":
+            keys = [k for k in keys if k in (keys[0], "nonlinear")]
+        for key in keys:
+            yield pytest.param(name, key, id=f"{name}-{key}")
+
+
+def test_the_cases_of_the_design_are_shipped() -> None:
+    expected = {
+        "kane_spinup": 4.0,
+        "kane_spinup_omega1": 1.0,
+        "kane_spinup_omega6": 6.0,
+        "kane_spinup_omega10": 10.0,
+    }
+    for name, rate in expected.items():
+        scene = load_scene(SCENES[name])
+        assert scene.hub.kind == "spinup" and scene.hub.Omega_s == rate
+        assert scene.beam.name == "kane1987"
+    assert load_scene(SCENES["kane_spinup"]).formulations == formulations.KEYS
+    assert load_scene(SCENES["wu_haug_spinup"]).beam.name == "wu_haug1988"
+    free = load_scene(SCENES["kane_free_hub"])
+    assert free.hub.kind == "free" and free.hub.J == 40.0 and "hub.torque" in free.inputs
+    assert load_scene(SCENES["kane_steady_spin"]).hub.kind == "constant"
+    assert load_scene(SCENES["kane_base_motion_3d"]).hub.kind == "input3d"
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_every_model_of_every_shipped_scene_assembles(name: str) -> None:
+    scene = load_scene(SCENES[name])
+    models = scene.models()  # also checks every name the scene uses
+    assert set(models) == set(scene.formulations)
+    for model in models.values():
+        if scene.modes.outofplane == 0 and scene.hub.planar:
+            assert not any(".w" in n for n in model.state_names + model.output_names)
+
+
+@pytest.mark.parametrize(("name", "key"), list(_unit_cases()))
+def test_shipped_scene_unit_builds_validates_and_simulates(
+    name: str, key: str, unit_cache: str
+) -> None:
+    scene = load_scene(SCENES[name]).only([key])
+    units = build_scene_units(scene, cache_dir=unit_cache)
+    assert validate_fmu(str(units[key].path)) == []
+    simulate_scene(scene, units, stop_time=1.0)
+    result = units[key].result
+    assert result["time"][-1] == pytest.approx(1.0)
+    for output in units[key].model.output_names:
+        assert np.all(np.isfinite(result[output])), output
+    if name == "kane_free_hub":  # the spin-up torque turns the hub
+        assert result["hub.omega"][-1] > 0.0
+
+
+def _run_model_exchange(path: Path, inputs, stop_time: float, steps: int, outputs: list[str]):
+    """Classic RK4 over the unit's Model Exchange interface, inputs given at every stage."""
+    description = fmpy.read_model_description(str(path))
+    directory = fmpy.extract(str(path))
+    try:
+        unit = FMU2Model(
+            guid=description.guid,
+            unzipDirectory=directory,
+            modelIdentifier=description.modelExchange.modelIdentifier,
+            instanceName="rk4",
+        )
+        references = {v.name: v.valueReference for v in description.modelVariables}
+        input_refs = [references[name] for name in inputs]
+        output_refs = [references[name] for name in outputs]
+        unit.instantiate()
+        unit.setupExperiment(startTime=0.0)
+        unit.enterInitializationMode()
+        unit.exitInitializationMode()
+        unit.newDiscreteStates()
+        unit.enterContinuousTimeMode()
+        n = description.numberOfContinuousStates
+        x = np.zeros(n)
+        dx = np.zeros(n)
+        pointer = ctypes.POINTER(ctypes.c_double)
+        unit.getContinuousStates(x.ctypes.data_as(pointer), n)
+
+        def derivative(t: float, state: np.ndarray) -> np.ndarray:
+            unit.setTime(t)
+            if input_refs:
+                unit.setReal(input_refs, [float(f(t)) for f in inputs.values()])
+            state = np.ascontiguousarray(state)
+            unit.setContinuousStates(state.ctypes.data_as(pointer), n)
+            unit.getDerivatives(dx.ctypes.data_as(pointer), n)
+            return dx.copy()
+
+        h = stop_time / steps
+        t = 0.0
+        for _ in range(steps):
+            k1 = derivative(t, x)
+            k2 = derivative(t + h / 2, x + h / 2 * k1)
+            k3 = derivative(t + h / 2, x + h / 2 * k2)
+            k4 = derivative(t + h, x + h * k3)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            t += h
+        derivative(t, x)
+        values = dict(zip(outputs, unit.getReal(output_refs), strict=True))
+        unit.terminate()
+        unit.freeInstance()
+        return values
+    finally:
+        shutil.rmtree(directory, ignore_errors=True)
+
+
+@pytest.mark.parametrize(
+    ("key", "stop_time", "steps"),
+    [("vigneron", 8.0, 1600), ("kane", 2.0, 10000)],  # RK4 steps below the axial period
+)
+def test_pruned_unit_matches_the_unpruned_unit(
+    key: str, stop_time: float, steps: int, unit_cache: str
+) -> None:
+    scene = load_scene(SCENES["kane_spinup"])
+    pruned = scene.model(key)
+    general = scene.unpruned_model(key)
+    assert not [n for n in pruned.state_names if ".w[" in n]
+    assert [n for n in general.state_names if ".w[" in n]
+    assert pruned.inputs == () and len(general.inputs) == 9
+    assert "hub.R" not in pruned.parameter_names and "hub.J" not in pruned.parameter_names
+    assert model_size(pruned) < model_size(general)
+
+    omega_s, t_s = scene.hub.Omega_s, scene.hub.T_s
+    rates = {
+        "hub.omega[3]": lambda t: kane_spinup(t, omega_s, t_s)[1],
+        "hub.alpha[3]": lambda t: kane_spinup(t, omega_s, t_s)[2],
+    }
+    compared = ["tip.v", "hub.torque"] + (["tip.u"] if "tip.u" in pruned.output_names else [])
+    small = _run_model_exchange(
+        build_fmu(pruned, cache_dir=unit_cache), {}, stop_time, steps, compared
+    )
+    large = _run_model_exchange(
+        build_fmu(general, cache_dir=unit_cache), rates, stop_time, steps, compared
+    )
+    assert abs(small["tip.v"]) > 0.005  # into the spin-up
+    for name in compared:
+        assert small[name] == pytest.approx(large[name], abs=1e-10), name
+
+
+def model_size(model) -> int:
+    return model.info["mechanics"].n_instructions() + model.info["outputs_sx"].n_instructions()
+
+
+def test_fixed_parameters_are_folded_and_change_nothing() -> None:
+    hub = HubMotion(Omega_s=4.0)
+    modes = Modes(inplane=2, axial=2)
+    free = build_model("nonlinear", hub=hub, modes=modes, outputs=["tip.v", "hub.torque"])
+    folded = build_model(
+        "nonlinear",
+        hub=hub,
+        modes=modes,
+        outputs=["tip.v", "hub.torque"],
+        fixed={"hub.R": 0.0, "hub.J": 0.0, "spinup.T_s": 15.0},
+    )
+    assert {"hub.R", "hub.J", "spinup.T_s"}.isdisjoint(folded.parameter_names)
+    assert {"hub.R", "hub.J", "spinup.T_s"} <= set(free.parameter_names)
+    assert model_size(folded) < model_size(free)
+    a = simulate_model(free, stop_time=5.0, output_interval=0.5)
+    b = simulate_model(folded, stop_time=5.0, output_interval=0.5)
+    np.testing.assert_allclose(a["tip.v"], b["tip.v"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a["hub.torque"], b["hub.torque"], rtol=0, atol=1e-9)
+    with pytest.raises(ValueError, match=r"cannot fix 'hub\.X'"):
+        build_model("kane", fixed={"hub.X": 1.0})
+
+
+def test_a_good_scene_reads_every_section(tmp_path: Path) -> None:
+    path = tmp_path / "good.toml"
+    path.write_text(GOOD_SCENE)
+    scene = load_scene(path)
+    assert scene.name == "good"
+    assert scene.solver == {"solver.method": 2}
+    assert scene.fixed_values() == {"hub.R": 0.0, "hub.J": 0.0}
+    assert scene.formulations == ("kane",)
+    model = scene.model("kane")
+    assert model.output_names == ["tip.v", "hub.torque"]
+
+
+def test_input_signals_give_consistent_rates_and_accelerations(tmp_path: Path) -> None:
+    scene = load_scene(SCENES["kane_base_motion_3d"])
+    t = np.linspace(0.0, 12.0, 24001)
+    for rate, acceleration in (("hub.omega[3]", "hub.alpha[3]"), ("hub.omega[1]", "hub.alpha[1]")):
+        numeric = np.gradient(scene.inputs[rate](t), t)
+        np.testing.assert_allclose(numeric, scene.inputs[acceleration](t), atol=2e-4)
+
+
+BAD_SCENES = [
+    # (what is wrong, text edit, words the message must contain)
+    ("missing table", lambda s: s.replace('[beam]\npreset = "kane1987"\n', ""), ["beam"]),
+    ("missing key", lambda s: s.replace('formulation = "kane"\n', ""), ["formulation"]),
+    (
+        "wrong type",
+        lambda s: s.replace("inplane = 2", 'inplane = "two"'),
+        ["modes.inplane", "'two'", "integer"],
+    ),
+    (
+        "unknown formulation",
+        lambda s: s.replace('formulation = "kane"', 'formulation = "kain"'),
+        ["formulation", "'kain'", "nonlinear"],
+    ),
+    (
+        "negative value",
+        lambda s: s.replace("Omega_s = 4.0", "Omega_s = -4.0"),
+        ["hub.Omega_s", "-4.0", ">= 0"],
+    ),
+    (
+        "negative length",
+        lambda s: s.replace('preset = "kane1987"', "L = -10.0\nrhoA = 1.2\nEI = 1.4e4\nEA = 2.8e7"),
+        ["beam.L", "-10.0", "> 0"],
+    ),
+    (
+        "unknown output",
+        lambda s: s.replace('"tip.v", "hub.torque"', '"tip.v", "tip.x"'),
+        ["outputs", "'tip.x'", "tip.u"],
+    ),
+    (
+        "unknown key",
+        lambda s: s.replace("T_s = 15.0", "T_s = 15.0\nomega_s = 4.0"),
+        ["hub.omega_s"],
+    ),
+    ("unknown top key", lambda s: "formulations = 'all'\n" + s, ["formulations", "unknown key"]),
+    (
+        "key of another hub kind",
+        lambda s: s.replace("T_s = 15.0", "T_s = 15.0\nOmega = 4.0"),
+        ["hub.Omega", "spinup"],
+    ),
+    (
+        "unknown solver",
+        lambda s: s.replace('method = "radau"', 'method = "euler"'),
+        ["solver.method", "'euler'", "radau"],
+    ),
+    (
+        "fixed parameter set at run time",
+        lambda s: s + '\n[simulation.parameters]\n"hub.R" = 0.5\n',
+        ["simulation.parameters.hub.R", "fixed"],
+    ),
+    (
+        "interval longer than the run",
+        lambda s: s.replace("output_interval = 0.1", "output_interval = 5.0"),
+        ["simulation.output_interval", "stop_time"],
+    ),
+    ("not TOML", lambda s: s + "\n[hub\n", ["not valid TOML"]),
+]
+
+
+@pytest.mark.parametrize(("case", "edit", "words"), BAD_SCENES, ids=[c[0] for c in BAD_SCENES])
+def test_bad_scenes_name_the_file_and_the_key(tmp_path: Path, case, edit, words) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(GOOD_SCENE))
+    with pytest.raises(SceneError) as error:
+        load_scene(path).models()
+    message = str(error.value)
+    assert str(path) in message
+    for word in words:
+        assert word in message, (case, message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_names_unknown_to_every_unit_are_rejected_before_building(tmp_path: Path) -> None:
+    path = tmp_path / "names.toml"
+    path.write_text(GOOD_SCENE + '\n[simulation.start_values]\n"q.w[1]" = 0.1\n')
+    with pytest.raises(SceneError, match=r"simulation.start_values: 'q.w\[1\]'"):
+        build_scene_units(load_scene(path), tmp_path / "units")
+    assert not (tmp_path / "units").exists()
+
+
+def test_missing_scene_file_is_a_scene_error(tmp_path: Path) -> None:
+    with pytest.raises(SceneError, match="no such scene file"):
+        load_scene(tmp_path / "absent.toml")
