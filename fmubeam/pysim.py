@@ -1,4 +1,4 @@
-"""The Python simulation path: a :class:`Model` integrated by CasADi's CVODES or IDAS.
+"""The Python simulation path: a :class:`Model` integrated by CasADi's IDAS or CVODES.
 
 It uses the very expressions the units are generated from, so it is the oracle the units
 are checked against. Inputs are held constant over each output interval (as a
@@ -57,13 +57,14 @@ def simulate_model(
     inputs: Mapping[str, InputValue] | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-12,
-    method: str = "cvodes",
+    method: str = "idas",
 ) -> np.ndarray:
     """Integrate ``model`` and return a structured array: ``time``, every state and output.
 
     ``inputs`` maps input names to constants or functions of time (sampled at the output
     points and held over each interval). Absolute tolerances are scaled by the state
-    nominals.
+    nominals. IDAS is the default: it restarts cleanly where a held input jumps, where
+    CVODES's error test can fail at tight tolerances.
     """
     if method not in ("cvodes", "idas"):
         raise ValueError(f"method must be 'cvodes' or 'idas', got {method!r}")
