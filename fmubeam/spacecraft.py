@@ -516,7 +516,7 @@ def build_units(
 
     Keys: ``bus`` (with ``appendages`` moment inputs), ``appendage`` (beam with the hub
     motion as input), ``monolithic`` (the same beam on a free hub of inertia
-    ``bus_inertia``), ``controller``, ``wheel``.
+    ``bus_inertia``), ``controller``, ``wheel``, ``sensor`` (rate gyro).
     """
     design = design or AppendageDesign()
     solver = dict(PRECISE_SOLVER if solver is None else solver)
@@ -530,6 +530,7 @@ def build_units(
         ),
         "controller": build_fmu(controller_model(), cache_dir=cache_dir, solver=solver),
         "wheel": build_fmu(wheel_model(), cache_dir=cache_dir, solver=solver),
+        "sensor": build_fmu(rate_sensor_model(), cache_dir=cache_dir, solver=solver),
     }
 
 
@@ -577,13 +578,16 @@ def slew_system(
     stop_time: float = 60.0,
     step_size: float = 0.01,
     controller: dict[str, float] | None = None,
+    sensor: dict[str, float] | None = None,
 ) -> System:
     """Attitude slew of a bus with appendages by a PD controller and a reaction wheel.
 
     ``bus.theta``/``bus.omega`` → controller → wheel → bus; the wheel also reads the bus
     rate (its speed and friction are relative to the bus). The gains place the rigid
     closed loop (the bus unit's default inertia plus the appendages) at ωn = 0.5 rad/s,
-    ζ = 0.8, well below the appendages' first bending frequency (3.8 rad/s).
+    ζ = 0.8, well below the appendages' first bending frequency (3.8 rad/s). With
+    ``sensor`` (start values of the rate-sensor unit, ``{}`` for its defaults) the
+    controller reads the rate from a ``gyro`` unit instead of the bus.
     """
     names = appendage_names(appendages)
     bus_inertia = bus_model().parameters[0].start
@@ -596,7 +600,7 @@ def slew_system(
         "control.torque_limit": 20.0,
         **(controller or {}),
     }
-    return System(
+    system = System(
         name="slew",
         description="PD attitude slew of a bus with flexible appendages and a reaction wheel",
         units={
@@ -617,6 +621,33 @@ def slew_system(
         stop_time=stop_time,
         step_size=step_size,
     )
+    return with_rate_sensor(system, units, "bus", "bus.omega", sensor)
+
+
+def with_rate_sensor(
+    system: System, units: dict[str, Path], source: str, rate: str, sensor: dict[str, float] | None
+) -> System:
+    """``system`` with the controller's rate read through a ``gyro`` unit (None: unchanged)."""
+    if sensor is None:
+        return system
+    connections = [
+        c
+        for c in system.connections
+        if not (c.target == "controller" and c.target_variable == "measured.omega")
+    ]
+    connections += [
+        Connection(source, rate, "gyro", "omega"),
+        Connection("gyro", "measured", "controller", "measured.omega"),
+    ]
+    return System(
+        name=system.name,
+        description=system.description + ", rate from a gyro",
+        units={**system.units, "gyro": units["sensor"]},
+        connections=connections,
+        start_values={**system.start_values, "gyro": dict(sensor)},
+        stop_time=system.stop_time,
+        step_size=system.step_size,
+    )
 
 
 def monolithic_slew_system(
@@ -626,6 +657,7 @@ def monolithic_slew_system(
     stop_time: float = 60.0,
     step_size: float = 0.01,
     controller: dict[str, float] | None = None,
+    sensor: dict[str, float] | None = None,
 ) -> System:
     """The slew with bus and appendages in one free-hub unit.
 
@@ -640,7 +672,7 @@ def monolithic_slew_system(
     names = {v.name for v in fmpy.read_model_description(str(units["monolithic"])).modelVariables}
     if "beam.EA" in names:  # formulations that keep the axial field
         beam_values["beam.EA"] = appendages * properties.EA
-    return System(
+    system = System(
         name="slew_monolithic",
         description="the slew with bus and appendages as one monolithic free-hub unit",
         units={
@@ -659,3 +691,4 @@ def monolithic_slew_system(
         stop_time=stop_time,
         step_size=step_size,
     )
+    return with_rate_sensor(system, units, "craft", "hub.omega", sensor)

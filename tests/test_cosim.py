@@ -217,3 +217,31 @@ def test_cosim_command_writes_csv_and_figure(units, monolithic, tmp_path):
     assert (output / "cosim.png").stat().st_size > 10_000
     missing = parser.parse_args(["cosim", str(tmp_path / "none.ssp"), "-o", str(output)])
     assert missing.handler(missing) == 2
+
+
+def test_gyro_bias_offsets_the_final_attitude_by_kd_bias_over_kp(craft_units):
+    """At rest the PD law balances kp·e against kd·bias: e = kd·b/kp = (2ζ/ωn)·b."""
+    bias = 1e-4
+    system = spacecraft.slew_system(
+        craft_units,
+        stop_time=60.0,
+        step_size=0.05,
+        sensor={"sensor.bias": bias, "sensor.noise": 0.0},
+    )
+    assert "gyro" in system.units
+    result = cosimulate(system, method="iterative", record={"bus": ["bus.theta", "bus.omega"]})
+    gains = system.start_values["controller"]
+    expected = 0.5 - gains["control.kd"] * bias / gains["control.kp"]
+    assert result["bus.bus.theta"][-1] == pytest.approx(expected, abs=2e-5)
+    assert abs(result["bus.bus.omega"][-1]) < 1e-4  # at rest, up to the last settling
+
+
+def test_consistent_outputs_solve_the_feedthrough_loop_at_each_point(units, monolithic):
+    """Solving the α ↔ root-moment loop at each point keeps Jacobi-linear second order."""
+    errors = []
+    for step in (0.02, 0.01):
+        result = spinup(
+            units, step, method="jacobi", extrapolation="linear", consistent_outputs=True
+        )
+        errors.append(coupling_error(result, monolithic, step))
+    assert np.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.2)
