@@ -692,3 +692,60 @@ def monolithic_slew_system(
         step_size=step_size,
     )
     return with_rate_sensor(system, units, "craft", "hub.omega", sensor)
+
+
+def build_three_axis_units(
+    bus_inertia: tuple[float, float, float] = (400.0, 400.0, 400.0),
+    design: AppendageDesign | None = None,
+    outofplane_modes: int = 2,
+    cache_dir: str | os.PathLike | None = None,
+    solver: dict[str, float] | None = None,
+) -> dict[str, Path]:
+    """Units of a three-axis study: ``bus3d`` (one appendage) and ``appendage3d``.
+
+    The appendage takes the general hub motion (``HubMotion(kind="input3d")``) and bends
+    in and out of the plane (``outofplane_modes``).
+    """
+    design = design or AppendageDesign()
+    solver = dict(PRECISE_SOLVER if solver is None else solver)
+    modes = Modes(inplane=design.inplane_modes, outofplane=outofplane_modes)
+    outputs = ("tip.v", "tip.w", "root.moment[1]", "root.moment[2]", "root.moment[3]", "H")
+    appendage = build_model(
+        design.formulation, design.beam, HubMotion(kind="input3d"), modes, outputs=outputs
+    )
+    return {
+        "bus3d": build_fmu(
+            bus3d_model(bus_inertia, appendages=1), cache_dir=cache_dir, solver=solver
+        ),
+        "appendage3d": build_fmu(appendage, cache_dir=cache_dir, solver=solver),
+    }
+
+
+def three_axis_system(
+    units: dict[str, Path],
+    torque: tuple[float, float, float] = (0, 0, 50.0),
+    stop_time: float = 2.0,
+    step_size: float = 0.01,
+) -> System:
+    """A three-axis bus with one appendage under a constant body-axis torque.
+
+    Body rates and accelerations go to the appendage, its three root moments come back.
+    The appendage's ``hub.accel`` stays 0: the bus origin is taken as fixed (the
+    translation the root force would cause is left out).
+    """
+    connections = []
+    for i in (1, 2, 3):
+        connections += [
+            Connection("bus", f"bus.omega[{i}]", "appendage_a", f"hub.omega[{i}]"),
+            Connection("bus", f"bus.alpha[{i}]", "appendage_a", f"hub.alpha[{i}]"),
+            Connection("appendage_a", f"root.moment[{i}]", "bus", f"appendage[1].moment[{i}]"),
+        ]
+    return System(
+        name="three_axis",
+        description="three-axis bus with one flexible appendage under a constant torque",
+        units={"bus": units["bus3d"], "appendage_a": units["appendage3d"]},
+        connections=connections,
+        start_values={"bus": {f"torque[{i + 1}]": float(t) for i, t in enumerate(torque)}},
+        stop_time=stop_time,
+        step_size=step_size,
+    )

@@ -245,3 +245,36 @@ def test_consistent_outputs_solve_the_feedthrough_loop_at_each_point(units, mono
         )
         errors.append(coupling_error(result, monolithic, step))
     assert np.log2(errors[0] / errors[1]) == pytest.approx(2.0, abs=0.2)
+
+
+@pytest.fixture(scope="module")
+def three_axis_units(fmu_cache_dir) -> dict:
+    cache = os.environ.get("FMUBEAM_CACHE") or fmu_cache_dir
+    return spacecraft.build_three_axis_units(cache_dir=cache)
+
+
+def test_three_axis_bus_spinning_about_one_axis_reproduces_the_planar_system(
+    three_axis_units, units
+):
+    three = cosimulate(spacecraft.three_axis_system(three_axis_units), method="iterative")
+    planar = cosimulate(spacecraft.spinup_system(units, TORQUE, STOP_TIME), method="iterative")
+    np.testing.assert_allclose(three["bus.bus.omega[3]"], planar["bus.bus.omega"], atol=1e-10)
+    np.testing.assert_allclose(three["appendage_a.tip.v"], planar["appendage_a.tip.v"], atol=1e-10)
+    assert np.abs(three["appendage_a.tip.w"]).max() == 0.0
+
+
+def test_three_axis_craft_precesses_like_its_rigid_equivalent(three_axis_units):
+    """Bus (400, 400, 400) + beam along x (0, 400, 400 rigid): axisymmetric about x.
+
+    Rigid, ω = (0.05, 0, 1) gives ω₁ constant and (ω₂, ω₃) = (sin λt, cos λt) with
+    λ = (J₂ − J₁)/J₂·ω₁ = 0.025 rad/s; the flexible appendage lags a little and bends out
+    of plane.
+    """
+    system = spacecraft.three_axis_system(three_axis_units, (0, 0, 0), stop_time=10.0)
+    system.start_values["bus"].update({"bus.omega[1]": 0.05, "bus.omega[3]": 1.0})
+    result = cosimulate(system, method="iterative")
+    t = result["time"]
+    np.testing.assert_allclose(result["bus.bus.omega[1]"], 0.05, atol=1e-9)
+    assert np.abs(result["bus.bus.omega[2]"] - np.sin(0.025 * t)).max() < 0.02
+    assert np.abs(result["bus.bus.omega[3]"] - np.cos(0.025 * t)).max() < 0.005
+    assert np.abs(result["appendage_a.tip.w"]).max() > 0.01
