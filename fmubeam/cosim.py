@@ -418,7 +418,7 @@ class CoSimulationStatistics:
     unit_steps: int = 0
     iterations: int = 0
     unconverged_steps: int = 0
-    largest_residual: float = 0.0
+    largest_residual: float = 0.0  # largest relative residual left by an unconverged step
 
 
 class AndersonSolver:
@@ -492,6 +492,7 @@ class CoSimulation:
         self._source_index = {key: i for i, key in enumerate(self.sources)}
         self.scale = np.array([self.units[u].nominal(v) for u, v in self.sources])
         self.statistics = CoSimulationStatistics()
+        self._has_run = False
 
     # -- coupling values -------------------------------------------------------------
     def read_sources(
@@ -518,7 +519,7 @@ class CoSimulation:
         for unit, (names, numbers) in per_unit.items():
             self.units[unit].set(names, numbers)
 
-    def _converged(self, residual: np.ndarray, values: np.ndarray, tolerance: float) -> float:
+    def _relative_residual(self, residual: np.ndarray, values: np.ndarray) -> float:
         """Largest residual relative to |value| + nominal (≤ tolerance means converged)."""
         if residual.size == 0:
             return 0.0
@@ -538,7 +539,7 @@ class CoSimulation:
         for _ in range(max_iterations):
             self.apply_inputs(guess)
             mapped = self.read_sources()
-            if self._converged(mapped - guess, mapped, tolerance) <= tolerance:
+            if self._relative_residual(mapped - guess, mapped) <= tolerance:
                 return mapped
             guess = solver.next(guess, mapped)
         log.warning("algebraic loop did not converge in %d iterations", max_iterations)
@@ -574,15 +575,18 @@ class CoSimulation:
 
         The iterative method solves each step's coupling with ``acceleration="anderson"``
         (default) or by plain substitution, ``"fixed-point"``.
-        ``consistent_outputs=True`` solves the algebraic loops of direct feedthrough at
-        every communication point of the Jacobi and Gauss-Seidel methods (no step is
-        repeated); without it, outputs read after a step still reflect that step's inputs,
-        the classical explicit scheme, which is first order whatever the extrapolation.
+        ``consistent_outputs=True`` also solves the algebraic loops of direct feedthrough
+        at every communication point of the Jacobi and Gauss-Seidel methods (no step is
+        repeated); without it, feedthrough outputs at a communication point reflect the
+        extrapolated end-of-step inputs only, the plain explicit scheme.
 
         ``record[unit]`` lists the variables to record (default: every output of every
         unit). The result is a structured array with ``time`` and ``"<unit>.<variable>"``
         fields, plus ``iterations`` (coupling iterations of each step, 1 without iterating).
         """
+        if self._has_run:
+            raise RuntimeError("a CoSimulation runs once: make a new one for another run")
+        self._has_run = True
         system = self.system
         stop_time = system.stop_time if stop_time is None else stop_time
         step_size = system.step_size if step_size is None else step_size
@@ -721,7 +725,7 @@ class CoSimulation:
                 # End-of-step outputs with the end-of-step inputs (direct feedthrough).
                 self.apply_inputs(guess)
                 mapped = self.read_sources()
-                residual = self._converged(mapped - guess, mapped, tolerance)
+                residual = self._relative_residual(mapped - guess, mapped)
                 self.statistics.iterations += 1
                 if residual <= tolerance:
                     break
