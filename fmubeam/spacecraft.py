@@ -16,6 +16,12 @@ that the implicit and adaptive solvers inside the units see smooth right-hand si
 - :func:`wheel_model`: reaction wheel with torque and speed limits, viscous and smoothed
   Coulomb friction.
 - :func:`rate_sensor_model`: rate gyro with bias and seeded, repeatable noise.
+
+Systems (:class:`fmubeam.cosim.System`) of the studies in docs/cosimulation.md:
+:func:`build_units` and :func:`build_three_axis_units` build the units;
+:func:`spinup_system` (bus + appendages under a constant torque), :func:`slew_system`
+(with controller, wheel and optionally a gyro), :func:`monolithic_slew_system` (bus and
+appendages as one free-hub unit) and :func:`three_axis_system` connect them.
 """
 
 from __future__ import annotations
