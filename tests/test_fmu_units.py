@@ -780,3 +780,28 @@ def test_model_description_xml_is_well_formed(oscillator_fmu: Path) -> None:
             "sources/unit_config.h", "sources/BUILD.txt"} <= names  # fmt: skip
     assert root.get("guid", "").startswith("{")
     assert fmi2Error == ERROR
+
+
+def test_a_unit_without_states_is_valid(fmu_cache_dir: Path) -> None:
+    """A purely algebraic unit (a gain) has no Derivatives list at all: the schema wants
+    at least one Unknown in each list that is present."""
+    t, x, u, p = ca.MX.sym("t"), ca.MX.sym("x", 0), ca.MX.sym("u"), ca.MX.sym("p")
+    model = Model(
+        name="gain",
+        description="out = k · in",
+        t=t,
+        x=x,
+        u=u,
+        p=p,
+        xdot=ca.MX.zeros(0),
+        y=p * u,
+        states=(),
+        inputs=(Variable("signal.in", 0.0),),
+        parameters=(Variable("k", 2.0, variability="fixed"),),
+        outputs=(Variable("signal.out"),),
+    )
+    fmu = build_fmu(model, cache_dir=fmu_cache_dir)
+    assert validate_fmu(str(fmu)) == []
+    signal = np.array([(0.0, 1.5), (1.0, 1.5)], dtype=[("time", float), ("signal.in", float)])
+    result = simulate(fmu, stop_time=1.0, output_interval=0.5, input=signal)
+    assert np.allclose(result["signal.out"], 3.0)

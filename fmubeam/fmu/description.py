@@ -96,48 +96,46 @@ def _model_structure(variables: list[UnitVariable], dependencies: ModelDependenc
     for kind in ("state", "derivative", "input", "parameter", "output"):
         by_kind.setdefault(kind, [])
     structure = ET.Element("ModelStructure")
-
-    outputs = ET.SubElement(structure, "Outputs")
-    for state in by_kind["state"]:
-        # a state is itself a known: its output depends on no other known (as in the
-        # Reference FMUs)
-        ET.SubElement(outputs, "Unknown", index=str(state.model_variables_index), dependencies="")
-    for output in by_kind["output"]:
-        ET.SubElement(
-            outputs,
-            "Unknown",
-            index=str(output.model_variables_index),
-            dependencies=_dependency_list(dependencies.outputs[output.index], by_kind, False),
+    # a state is itself a known: its output depends on no other known (Reference FMUs)
+    outputs = [(state.model_variables_index, "") for state in by_kind["state"]]
+    outputs += [
+        (
+            output.model_variables_index,
+            _dependency_list(dependencies.outputs[output.index], by_kind, False),
         )
-
-    derivatives = ET.SubElement(structure, "Derivatives")
-    for derivative in by_kind["derivative"]:
-        ET.SubElement(
-            derivatives,
-            "Unknown",
-            index=str(derivative.model_variables_index),
-            dependencies=_dependency_list(
-                dependencies.derivatives[derivative.index], by_kind, False
-            ),
+        for output in by_kind["output"]
+    ]
+    derivatives = [
+        (
+            derivative.model_variables_index,
+            _dependency_list(dependencies.derivatives[derivative.index], by_kind, False),
         )
-
-    initial = ET.SubElement(structure, "InitialUnknowns")
-    for derivative in by_kind["derivative"]:
-        ET.SubElement(
-            initial,
-            "Unknown",
-            index=str(derivative.model_variables_index),
-            dependencies=_dependency_list(
-                dependencies.derivatives[derivative.index], by_kind, True
-            ),
+        for derivative in by_kind["derivative"]
+    ]
+    initial = [
+        (
+            derivative.model_variables_index,
+            _dependency_list(dependencies.derivatives[derivative.index], by_kind, True),
         )
-    for output in by_kind["output"]:
-        ET.SubElement(
-            initial,
-            "Unknown",
-            index=str(output.model_variables_index),
-            dependencies=_dependency_list(dependencies.outputs[output.index], by_kind, True),
+        for derivative in by_kind["derivative"]
+    ]
+    initial += [
+        (
+            output.model_variables_index,
+            _dependency_list(dependencies.outputs[output.index], by_kind, True),
         )
+        for output in by_kind["output"]
+    ]
+    # the schema wants at least one Unknown in each list that is present
+    for tag, unknowns in (
+        ("Outputs", outputs),
+        ("Derivatives", derivatives),
+        ("InitialUnknowns", initial),
+    ):
+        if unknowns:
+            section = ET.SubElement(structure, tag)
+            for index, depends_on in unknowns:
+                ET.SubElement(section, "Unknown", index=str(index), dependencies=depends_on)
     return structure
 
 
