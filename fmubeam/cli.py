@@ -212,14 +212,24 @@ def _plot_scene(scene, units, path: Path) -> Path:
         squeeze=False,
         constrained_layout=True,
     )
+    handles = {}
+    styles = ("-", "--", "-.", ":")
     for ax, name in zip(axes[:, 0], names, strict=True):
-        for key, result in results.items():
-            if name in result.dtype.names:
-                ax.plot(result["time"], result[name], label=key, lw=1.3)
+        for index, (key, result) in enumerate(results.items()):
+            if name in result.dtype.names:  # one colour and dash per formulation
+                style = {"color": f"C{index % 10}", "ls": styles[index % len(styles)]}
+                (handles[key],) = ax.plot(result["time"], result[name], lw=1.4, **style)
         ax.set_ylabel(f"{name} [m]" if name.startswith("tip") else name)
         ax.grid(alpha=0.25)
     axes[0, 0].set_title(scene.description or scene.name, fontsize=11)
-    axes[0, 0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=9)
+    axes[0, 0].legend(
+        handles.values(),
+        handles.keys(),
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        frameon=False,
+        fontsize=9,
+    )
     axes[-1, 0].set_xlabel("time [s]")
     figure.savefig(path, dpi=120)
     plt.close(figure)
