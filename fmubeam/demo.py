@@ -230,7 +230,9 @@ def plot_demo(
     top.set_ylabel("in-plane tip deflection v(L, t)  [m]")
     top.set_title(
         f"Beam {scene.beam.name} spun up to Ω_s = {scene.hub.Omega_s:g} rad/s in "
-        f"T_s = {scene.hub.T_s:g} s: every formulation as an FMI 2.0 unit, run by FMPy",
+        f"T_s = {scene.hub.T_s:g} s: "
+        f"{'every formulation' if len(units) == len(formulations.KEYS) else 'formulations'}"
+        " as FMI 2.0 units, run by FMPy",
         fontsize=11,
     )
     top.legend(
