@@ -382,14 +382,16 @@ def _demo_arguments(parser: argparse.ArgumentParser) -> None:
 )
 def demo(args: argparse.Namespace) -> int:
     from .demo import DEFAULT_SCENE, run_demo
+    from .scene import load_scene
 
-    count = len(args.formulations) if args.formulations else 9
+    scene_path = args.scene or DEFAULT_SCENE
+    count = len(args.formulations or load_scene(scene_path).formulations)
     progress = Progress(2 * count + 1, enabled=not _quiet(args))
     result = run_demo(
         args.output,
         formulation_keys=args.formulations,
         stop_time=args.stop_time,
-        scene_path=args.scene or DEFAULT_SCENE,
+        scene_path=scene_path,
         progress=progress,
     )
     progress.done()
