@@ -1,12 +1,12 @@
 """Scenes: TOML files (in ``models/``) that say which beam, hub motion, formulations, modes,
 outputs, solver and simulation a study needs.
 
-    from fmubeam.scene import load_scene
+    from fmubeam.scene import build_scene_units, load_scene, simulate_scene
 
     scene = load_scene("models/kane_spinup.toml")
     model = scene.model("kane")          # pruned to what the scene needs
-    units = build_scene_units(scene, "out/kane_spinup")
-    runs = simulate_scene(scene, units)  # {formulation: fmpy result}
+    units = build_scene_units(scene, "out/kane_spinup")  # {formulation: UnitRun}
+    simulate_scene(scene, units)         # fills units[key].result (FMPy's result array)
 
 A scene file::
 
@@ -38,8 +38,9 @@ A scene file::
     start = "rest"                       # or "steady": from the equilibrium at t = 0
     start_values = { "q.v[1]" = 0.01 }   # states (added to the equilibrium if steady)
     parameters = { "beam.EI" = 1.5e4 }   # unit parameters
-    inputs = { "hub.torque" = { kind = "spinup", Omega_s = 4.0, T_s = 15.0,
-                                derivative = 1, scale = 440.0 } }
+
+    [simulation.inputs]                  # input signals (input, input3d and free hubs)
+    "hub.torque" = { kind = "spinup", Omega_s = 4.0, T_s = 15.0, derivative = 1, scale = 440.0 }
 
 Every value is checked; an error (:class:`SceneError`) names the file, the key, the value
 and what is allowed. Unknown keys are errors, so a misspelt key is never ignored.
