@@ -175,6 +175,19 @@ def main() -> int:
     print(f"  reset + set + initialise {costs['reset_and_initialise'] * 1e6:.1f} µs, "
           f"restoring an FMU-state snapshot {costs['restore_snapshot'] * 1e6:.2f} µs")  # fmt: skip
 
+    print("cost of a task: 400 runs of one 1 ms step (about 0.1 ms of work each):")
+    tiny = {"spinup.Omega_s": [1.0 + 0.01 * i for i in range(400)]}
+    for label, chosen in (("in_process", {"workers": 1}),
+                          ("pool_chunk_1", {"workers": 2, "chunk_size": 1}),
+                          ("pool_chunk_32", {"workers": 2, "chunk_size": 32})):  # fmt: skip
+        started = time.perf_counter()
+        sweep(units, tiny, stop_time=1e-3, output_interval=1e-3, **chosen)
+        wall = time.perf_counter() - started
+        print(f"  {label}: {wall:.3f} s, {wall / 400 * 1e3:.2f} ms per run "
+              f"(pool start included)")  # fmt: skip
+        records.append({"measurement": f"task_cost_{label}", "setting": "400 one-step runs",
+                        "value": wall, "unit": "s"})  # fmt: skip
+
     omegas = np.arange(0.5, 20.0 + 1e-9, 0.5) if not args.quick else np.arange(1.0, 11.0, 1.0)
     spinup_times = np.arange(4.0, 16.0 + 1e-9, 0.5) if not args.quick else np.arange(5.0, 15.0, 1.0)
     grid = {"spinup.Omega_s": list(omegas), "spinup.T_s": list(spinup_times)}
