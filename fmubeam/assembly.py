@@ -237,6 +237,8 @@ def build_model(
         raise TypeError(f"hub must be a HubMotion, got {hub!r}")
     if not isinstance(modes, Modes):
         raise TypeError(f"modes must be a Modes, got {modes!r}")
+    if isinstance(outputs, str):
+        raise TypeError(f"outputs must be a list of output names, not the string {outputs!r}")
     if outputs is not None:
         unknown = [o for o in outputs if o not in ALL_OUTPUTS]
         if unknown:

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import casadi as ca
@@ -40,6 +41,8 @@ class HubMotion:
             raise ValueError(f"unknown hub motion {self.kind!r}; allowed: {', '.join(KINDS)}")
         for key in ("Omega_s", "T_s", "Omega", "J", "R"):
             value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise TypeError(f"hub motion {key} must be a number, got {value!r}")
             if not math.isfinite(value):
                 raise ValueError(f"hub motion {key} must be finite, got {value!r}")
         if self.T_s <= 0:

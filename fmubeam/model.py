@@ -143,6 +143,10 @@ class Model:
         values = {v.name: v.start for v in self.states}
         for key, value in (overrides or {}).items():
             if key not in values:
-                raise KeyError(f"model {self.name!r} has no state {key!r}")
+                raise KeyError(
+                    f"model {self.name!r} has no state {key!r}; states are: {', '.join(values)}"
+                )
+            if not math.isfinite(float(value)):
+                raise ValueError(f"start value of state {key!r}: {value} is not finite")
             values[key] = float(value)
         return list(values.values())

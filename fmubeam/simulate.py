@@ -15,6 +15,7 @@ under a millisecond per run.
 
 from __future__ import annotations
 
+import numbers
 import os
 import shutil
 from collections.abc import Sequence
@@ -102,6 +103,7 @@ class UnitRunner:
         ``input`` is an fmpy input signal table (structured array with ``time`` first);
         ``output`` lists the variables to record (default: all outputs).
         """
+        self._check_run(start_values, start_time, stop_time, output_interval, output)
         if self._runs > 0:
             self.instance.reset()
         self._runs += 1
@@ -119,6 +121,50 @@ class UnitRunner:
             model_description=self.model_description,
             fmu_instance=self.instance,
         )
+
+    def _check_run(
+        self,
+        start_values: dict[str, float] | None,
+        start_time: float | None,
+        stop_time: float | None,
+        output_interval: float | None,
+        output: Sequence[str] | None,
+    ) -> None:
+        """Refuse what FMPy would ignore, loop on forever or report only as a status code:
+        unknown names, non-finite values, an empty or reversed time span."""
+        known = set(self.variable_names)
+        for name, value in (start_values or {}).items():
+            if name not in known:
+                raise KeyError(
+                    f"{self.fmu_path.name} has no variable {name!r}; "
+                    f"variables are: {', '.join(self.variable_names)}"
+                )
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise TypeError(f"start value of {name!r} must be a number, got {value!r}")
+            if not np.isfinite(value):
+                raise ValueError(f"start value of {name!r} must be finite, got {value!r}")
+        unknown = [name for name in (output or []) if name not in known]
+        if isinstance(output, str) or unknown:
+            raise KeyError(
+                f"output must list variables of {self.fmu_path.name}; unknown: "
+                f"{output if isinstance(output, str) else ', '.join(unknown)}"
+            )
+        experiment = self.model_description.defaultExperiment
+        start = start_time if start_time is not None else (experiment and experiment.startTime)
+        start = float(start or 0.0)
+        stop = stop_time if stop_time is not None else (experiment and experiment.stopTime)
+        for what, value in (("start_time", start_time), ("stop_time", stop_time)):
+            if value is not None and not (isinstance(value, numbers.Real) and np.isfinite(value)):
+                raise ValueError(f"{what} must be a finite number, got {value!r}")
+        if stop is not None and not float(stop) > start:
+            raise ValueError(f"stop_time ({stop}) must be later than start_time ({start})")
+        if output_interval is not None:
+            span = float(stop) - start if stop is not None else np.inf
+            if not (isinstance(output_interval, numbers.Real) and 0 < output_interval <= span):
+                raise ValueError(
+                    f"output_interval must be a number > 0 and <= stop_time - start_time "
+                    f"({span}), got {output_interval!r}"
+                )
 
     def close(self) -> None:
         """Free the instance and delete the extracted files."""
