@@ -37,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS_DIR, CUnit, axial_modes_for, build_unit, solver_start_values
 
 from fmubeam import formulations
+from fmubeam.analysis import equilibrium
 from fmubeam.assembly import build_model
 from fmubeam.beam import preset
 from fmubeam.hub import HubMotion
@@ -47,6 +48,9 @@ BEAM = preset("kane1987")
 INPLANE = 4
 SOLVERS = (("RK4", 8), ("DOPRI5", 1e-6), ("Radau5", 1e-6))
 ACCURACY = 0.02
+# Adaptive solver steps allowed per communication step: beyond it the unit reports a failure
+# ("cost"), which keeps explicit solvers on very stiff models from running for minutes.
+STEP_BUDGET = 300
 FIELDS = (
     "test",
     "formulation",
@@ -61,9 +65,15 @@ FIELDS = (
     "drift_H",
     "drift_E",
     "c_s",
+    "stiffness_ratio",
     "message",
 )
 SPINUP_OUTPUTS = ("tip.v", "tip.u", "H", "energy.kinetic", "energy.strain")
+
+
+def stress_solver(solver: str, setting: float, budget: int = STEP_BUDGET) -> dict[str, float]:
+    """Solver start values with the step budget of the stress tests."""
+    return {**solver_start_values(solver, setting), "solver.max_steps": budget}
 
 
 def available_outputs(key: str, hub: HubMotion, wanted: tuple[str, ...]) -> tuple[str, ...]:
@@ -77,7 +87,7 @@ def verdict(run, reference_v: np.ndarray | None) -> tuple[str, float, float]:
     if run.silent_nonfinite:
         return "BUG", math.nan, math.nan
     if not run.ok:
-        return "fail", math.nan, math.nan
+        return ("cost" if "max_steps" in run.message else "fail"), math.nan, math.nan
     tip = run.outputs["tip.v"]
     if np.max(np.abs(tip)) >= BEAM.L:
         return "unbounded", math.inf, math.inf
@@ -113,7 +123,8 @@ def row_of(
         "relative_error": relative,
         "drift_H": math.nan,
         "drift_E": math.nan,
-        "c_s": run.seconds,
+        "c_s": run.cpu_seconds,
+        "stiffness_ratio": math.nan,
         "message": run.message[:200],
     }
 
@@ -153,7 +164,7 @@ def test_spin_rate(rates: tuple[float, ...], stop_time: float) -> list[dict]:
         unit = spinup_unit(key)
         for omega in rates:
             for solver, setting in SOLVERS:
-                start = {**spinup_values(unit, omega), **solver_start_values(solver, setting)}
+                start = {**spinup_values(unit, omega), **stress_solver(solver, setting)}
                 run = unit.run(start, stop_time)
                 rows.append(
                     row_of(
@@ -213,7 +224,7 @@ def test_stiffness(
                     start = {
                         **spinup_values(unit, omega),
                         "beam.EA": ea_nominal * factor,
-                        **solver_start_values(solver, setting),
+                        **stress_solver(solver, setting),
                     }
                     run = unit.run(start, stop_time)
                     row = row_of(
@@ -226,7 +237,8 @@ def test_stiffness(
                         run,
                         references[factor],
                     )
-                    row["parameter"] = f"axial={axial} EAx{factor:g} ratio={ratio:.3g}"
+                    row["parameter"] = f"axial={axial} EA x{factor:g}"
+                    row["stiffness_ratio"] = ratio
                     rows.append(row)
         print(f"stiffness: {key} done", flush=True)
     return rows
@@ -241,14 +253,14 @@ def test_step_size(substeps: tuple[int, ...], stop_time: float) -> list[dict]:
     for key in formulations.KEYS:
         unit = spinup_unit(key)
         for count in substeps:
-            start = {**spinup_values(unit, omega), **solver_start_values("RK4", count)}
+            start = {**spinup_values(unit, omega), **stress_solver("RK4", count)}
             run = unit.run(start, stop_time)
-            rows.append(
-                row_of("step_size", key, "RK4", count, "h (s)", 0.01 / count, run, reference)
-            )
+            row = row_of("step_size", key, "RK4", count, "h (s)", 0.01 / count, run, reference)
+            row["setting"] = 0  # the step is the swept value: one line per formulation
+            rows.append(row)
         for solver, setting in SOLVERS[1:]:
             for interval in (0.01, 0.1, 0.5):
-                start = {**spinup_values(unit, omega), **solver_start_values(solver, setting)}
+                start = {**spinup_values(unit, omega), **stress_solver(solver, setting)}
                 run = unit.run(start, stop_time, interval=interval)
                 stride = round(interval / 0.01)
                 rows.append(
@@ -267,9 +279,39 @@ def test_step_size(substeps: tuple[int, ...], stop_time: float) -> list[dict]:
     return rows
 
 
+def steady_start(key: str, modes: Modes, spin: float, bending_amplitude: float) -> dict:
+    """Start values: the steady-spin equilibrium at ``spin`` plus a bending vibration of
+    first-mode amplitude ``bending_amplitude`` (tip about twice that), with the axial
+    coordinates re-balanced for the bent shape so that the stiff axial modes start quiet."""
+    steady = build_model(key, BEAM, HubMotion("constant", Omega=spin), modes)
+    parameters = {"likins.Omega": spin} if "likins.Omega" in steady.parameter_names else None
+    state = np.ravel(equilibrium(steady, parameters=parameters))
+    names = steady.state_names
+    positions = len(names) // 2
+    state[names.index("q.v[1]")] += bending_amplitude
+    axial = [i for i, name in enumerate(names[:positions]) if not name.startswith(("q.v", "q.w"))]
+    if axial:
+        unknowns = ca.MX.sym("axial", len(axial))
+        entries = [ca.MX(value) for value in state]
+        for j, i in enumerate(axial):
+            entries[i] = unknowns[j]
+        accelerations = steady.ode_function(
+            0.0,
+            ca.vertcat(*entries),
+            ca.DM.zeros(steady.u.numel()),
+            steady.parameter_values(parameters),
+        )[positions:]
+        residual = ca.Function("axial_balance", [unknowns], [accelerations[axial]])
+        solver = ca.rootfinder("axial_balance_solver", "newton", residual, {"abstol": 1e-12})
+        state[axial] = np.ravel(np.array(solver(state[axial])))
+    start = dict(zip(names, state.tolist(), strict=True))
+    start["hub.omega"] = spin
+    return start
+
+
 def test_long_free_spin(stop_time: float, interval: float = 0.1) -> list[dict]:
-    """Free hub (J = 40 kg m²), τ = 0, starting at 4 rad/s with the beam straight: H and the
-    total energy must stay constant over ``stop_time``."""
+    """Free hub (J = 40 kg m²), τ = 0, steady spin at 4 rad/s with a 4 cm tip vibration:
+    H and the total energy must stay constant over ``stop_time``."""
     rows = []
     hub = HubMotion("free", J=40.0)
     wanted = ("tip.v", "H", "energy.kinetic", "energy.strain")
@@ -279,10 +321,13 @@ def test_long_free_spin(stop_time: float, interval: float = 0.1) -> list[dict]:
         modes = Modes(inplane=INPLANE, axial=axial_modes_for(key))
         _, path, _ = build_unit(key, modes, hub, outputs)
         unit = CUnit.load(path)
+        initial = steady_start(key, modes, 4.0, 0.02)
         for solver, setting in solvers:
-            start = {"hub.omega": 4.0, **solver_start_values(solver, setting)}
+            start = {**initial, **stress_solver(solver, setting, 10 * STEP_BUDGET)}
             if solver == "RK4":  # 4 substeps per 0.01 s, whatever the communication step
                 start["solver.substeps"] = int(setting * interval / 0.01)
+            if "likins.Omega" in unit.value_references:
+                start["likins.Omega"] = 4.0
             run = unit.run(
                 start,
                 stop_time,
@@ -312,7 +357,7 @@ def test_fast_spinup(spinup_times: tuple[float, ...], stop_time: float) -> list[
         unit = spinup_unit(key)
         for t_s in spinup_times:
             for solver, setting in SOLVERS:
-                start = {**spinup_values(unit, omega, t_s), **solver_start_values(solver, setting)}
+                start = {**spinup_values(unit, omega, t_s), **stress_solver(solver, setting)}
                 run = unit.run(start, stop_time)
                 rows.append(
                     row_of(
@@ -374,7 +419,7 @@ def test_random_inputs(seeds: tuple[int, ...], stop_time: float) -> list[dict]:
                 "hub.alpha": alpha(times + interval / 2),
             }
             for solver, setting in SOLVERS:
-                start = dict(solver_start_values(solver, setting))
+                start = dict(stress_solver(solver, setting))
                 if "likins.Omega" in unit.value_references:
                     start["likins.Omega"] = 6.0
                 run = unit.run(start, stop_time, inputs=inputs)
@@ -397,7 +442,14 @@ def region_table(rows: list[dict], test: str) -> str:
         column = (r["parameter"], r["value"])
         if column not in columns:
             columns.append(column)
-    short = {"accurate": "acc", "stable": "stab", "unbounded": "UNB", "fail": "FAIL", "BUG": "BUG"}
+    short = {
+        "accurate": "acc",
+        "stable": "stab",
+        "unbounded": "UNB",
+        "fail": "FAIL",
+        "cost": "COST",
+        "BUG": "BUG",
+    }
     header = [
         "formulation",
         "solver",
@@ -434,10 +486,84 @@ def region_table(rows: list[dict], test: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+NUMERIC_FIELDS = (
+    "setting",
+    "value",
+    "error",
+    "relative_error",
+    "drift_H",
+    "drift_E",
+    "c_s",
+    "stiffness_ratio",
+)
+TESTS = ("spin_rate", "stiffness", "step_size", "long_free_spin", "fast_spinup", "random_inputs")
+
+
+def read_rows(path: Path) -> list[dict]:
+    """Rows of an earlier run (CSV), numbers restored."""
+    if not path.exists():
+        return []
+    with path.open() as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        for key in NUMERIC_FIELDS:
+            row[key] = float(row.get(key) or "nan")
+        row["status"] = int(row["status"])
+    return rows
+
+
+def report(rows: list[dict], quick: bool, stop_time: float) -> str:
+    """The Markdown report of every test present in ``rows``."""
+    text = [
+        "# Stability stress tests" + (" (quick)" if quick else ""),
+        "",
+        f"Kane's beam, {INPLANE} in-plane modes (hanagud_sarkar and nonlinear 4 axial), "
+        f"runs of {stop_time:g} s with a 0.01 s communication step unless stated. "
+        "acc = accurate (tip error within 2 % of the reference's largest |tip.v|; long "
+        "spin: H drift ≤ 1e-6), stab = bounded but less accurate, UNB = bounded steps "
+        "but |tip.v| ≥ L, FAIL = the unit returned an error status (reported failure), "
+        "COST = error status because more than solver.max_steps = "
+        f"{STEP_BUDGET} solver steps were needed in one communication step, "
+        "BUG = non-finite output without an error status. Stiffness cells give the C "
+        "integration CPU time.",
+        "",
+    ]
+    for name in TESTS:
+        if any(r["test"] == name for r in rows):
+            text += [f"## {name}", "", region_table(rows, name)]
+        ratios = sorted(
+            {
+                (r["formulation"], r["parameter"], r["stiffness_ratio"])
+                for r in rows
+                if r["test"] == name == "stiffness"
+            }
+        )
+        if ratios:
+            text.append(
+                "Stiffness ratio |λ|max/|λ|min of the linearised equations at rest: "
+                + "; ".join(f"{k} {p}: {v:.3g}" for k, p, v in ratios)
+            )
+            text.append("")
+    bugs = [r for r in rows if r["verdict"] == "BUG"]
+    text += [f"Silent non-finite outputs (bugs): {len(bugs)} of {len(rows)} runs", ""]
+    text += [
+        f"- BUG: {r['test']} {r['formulation']} {r['solver']} {r['parameter']} {r['value']}"
+        for r in bugs
+    ]
+    return "\n".join(text) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer points, a few minutes")
-    parser.add_argument("--only", nargs="*", default=None, help="run only these tests")
+    parser.add_argument(
+        "--only",
+        nargs="*",
+        default=None,
+        choices=TESTS,
+        help="run only these tests, keeping the other tests' earlier results",
+    )
+    parser.add_argument("--replot", action="store_true", help="only redo the report from the CSV")
     args = parser.parse_args()
     quick = args.quick
     stop_time = 20.0 if quick else 30.0
@@ -459,37 +585,21 @@ def main() -> None:
         ),
         "random_inputs": lambda: test_random_inputs((1,) if quick else (1, 2, 3), stop_time),
     }
-    selected = args.only or list(tests)
     suffix = "_quick" if quick else ""
+    csv_path = RESULTS_DIR / f"stress{suffix}.csv"
+    report_path = RESULTS_DIR / f"stress{suffix}.md"
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
-    rows: list[dict] = []
-    text = [
-        "# Stability stress tests" + (" (quick)" if quick else ""),
-        "",
-        f"Kane's beam, {INPLANE} in-plane modes (hanagud_sarkar and nonlinear 4 axial), "
-        f"runs of {stop_time:g} s with a 0.01 s communication step unless stated. "
-        "acc = accurate (tip error within 2 % of the reference's largest |tip.v|; long "
-        "spin: H drift ≤ 1e-6), stab = bounded but less accurate, UNB = bounded steps "
-        "but |tip.v| ≥ L, FAIL = the unit returned an error status (reported failure), "
-        "BUG = non-finite output without an error status.",
-        "",
-    ]
-    for name in selected:
+    rows = read_rows(csv_path) if (args.only or args.replot) else []
+    for name in [] if args.replot else (args.only or list(TESTS)):
         new_rows = tests[name]()
-        rows += new_rows
-        text += [f"## {name}", "", region_table(new_rows, name)]
-        with (RESULTS_DIR / f"stress{suffix}.csv").open("w", newline="") as handle:
+        rows = [r for r in rows if r["test"] != name] + new_rows
+        with csv_path.open("w", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=FIELDS)
             writer.writeheader()
             writer.writerows(rows)
-        bugs = [r for r in rows if r["verdict"] == "BUG"]
-        summary = [*text, f"Silent non-finite outputs (bugs): {len(bugs)}", ""]
-        summary += [
-            f"- BUG: {r['test']} {r['formulation']} {r['solver']} {r['parameter']} {r['value']}"
-            for r in bugs
-        ]
-        (RESULTS_DIR / f"stress{suffix}.md").write_text("\n".join(summary) + "\n")
-    print((RESULTS_DIR / f"stress{suffix}.md").read_text())
+        report_path.write_text(report(rows, quick, stop_time))
+    report_path.write_text(report(rows, quick, stop_time))
+    print(report_path.read_text())
 
 
 if __name__ == "__main__":

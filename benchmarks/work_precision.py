@@ -28,6 +28,7 @@ import math
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -45,6 +46,7 @@ from common import (
     best_time,
     build_unit,
     cvodes_timer,
+    default_cache_dir,
     max_error,
     reference_tip,
     solve_ivp_timer,
@@ -86,6 +88,8 @@ QUICK_GRID = {
 # work is what other load does not inflate (wall times are reported next to them).
 UNIT_TIME = "c_cpu_s"
 PEER_TIME = "fmpy_cpu_s"
+GIVE_UP_S = 2.0  # a solver costing more than this per run is not swept to tighter settings,
+# nor timed again through FMPy (its FMPy time is then the C time plus about 10 µs per step)
 SLOW_RUN_S = 0.5  # runs longer than this are timed once: the noise is small against them
 FIELDS = (
     "case",
@@ -111,12 +115,29 @@ def setting_label(solver: str, setting: float) -> str:
     return f"{int(setting)} substeps" if solver == "RK4" else f"rtol {setting:g}"
 
 
-def measure_units(grid: dict, stop_time: float, repeats: int) -> list[dict]:
-    """Every unit point of the grid, both cases."""
-    rows: list[dict] = []
+def parts_dir(quick: bool, stop_time: float) -> Path:
+    """Where finished (formulation, modes) blocks are kept, so that an interrupted or split
+    run resumes instead of starting again."""
+    return (
+        default_cache_dir()
+        / "work-precision-parts"
+        / f"{'quick' if quick else 'full'}_{stop_time:g}"
+    )
+
+
+def measure_units(
+    grid: dict, stop_time: float, repeats: int, keys: Sequence[str], parts: Path
+) -> None:
+    """Every unit point of the grid for the formulations ``keys``, both cases; one CSV per
+    (formulation, modes) block in ``parts``."""
     references = {omega: reference_tip(omega, stop_time) for omega in CASES}
-    for key in formulations.KEYS:
+    parts.mkdir(parents=True, exist_ok=True)
+    for key in keys:
         for inplane in grid["modes"]:
+            part = parts / f"{key}_{inplane}.csv"
+            if part.exists():
+                continue
+            rows: list[dict] = []
             modes = Modes(inplane=inplane, axial=axial_modes_for(key))
             model, path, build_seconds = build_unit(key, modes, HubMotion("spinup"))
             unit = CUnit.load(path)
@@ -138,6 +159,14 @@ def measure_units(grid: dict, stop_time: float, repeats: int) -> list[dict]:
                     )
                     for solver in ("RK4", "DOPRI5", "Radau5"):
                         for setting in grid[solver]:
+                            if any(
+                                r["solver"] == solver
+                                and r["case"] == omega
+                                and math.isfinite(r["c_cpu_s"])
+                                and r["c_cpu_s"] > GIVE_UP_S
+                                for r in rows
+                            ):
+                                continue  # stability-bound: tighter settings cost as much
                             start = {**case, **solver_start_values(solver, setting)}
                             run = unit.run(start, stop_time, outputs=["tip.v"])
                             if run.ok and run.seconds < SLOW_RUN_S and repeats > 1:
@@ -174,13 +203,23 @@ def measure_units(grid: dict, stop_time: float, repeats: int) -> list[dict]:
                                     )
                                 row["c_s"] = run.seconds
                                 row["c_cpu_s"] = run.cpu_seconds
-                                row["fmpy_s"], row["fmpy_cpu_s"], _, _ = time_fmpy(
-                                    runner,
-                                    start,
-                                    stop_time,
-                                    repeats=repeats if run.seconds < SLOW_RUN_S else 1,
-                                )
+                                if run.cpu_seconds < GIVE_UP_S:
+                                    row["fmpy_s"], row["fmpy_cpu_s"], _, _ = time_fmpy(
+                                        runner,
+                                        start,
+                                        stop_time,
+                                        repeats=repeats if run.seconds < SLOW_RUN_S else 1,
+                                    )
                             rows.append(row)
+            write_csv(rows, part)
+
+
+def collect_units(parts: Path) -> list[dict]:
+    """The blocks measured so far, in the order of the formulation table."""
+    rows = []
+    for key in formulations.KEYS:
+        for part in sorted(parts.glob(f"{key}_*.csv"), key=lambda p: int(p.stem.split("_")[-1])):
+            rows += read_csv(part)
     return rows
 
 
@@ -603,6 +642,20 @@ def main() -> None:
     parser.add_argument("--stop-time", type=float, default=30.0, help="seconds simulated")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats (minimum kept)")
     parser.add_argument(
+        "--stage",
+        choices=("units", "peers", "report", "all"),
+        default="all",
+        help="units: measure the units (resumable), peers: CVODES/solve_ivp/reference, "
+        "report: tables, figures and recommendations from what was measured",
+    )
+    parser.add_argument(
+        "--formulations",
+        nargs="*",
+        default=list(formulations.KEYS),
+        choices=formulations.KEYS,
+        help="formulations to measure (units stage)",
+    )
+    parser.add_argument(
         "--replot",
         action="store_true",
         help="only redo figures, tables and recommendations from the CSV files",
@@ -613,14 +666,22 @@ def main() -> None:
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
     suffix = "_quick" if args.quick else ""
 
+    parts = parts_dir(args.quick, args.stop_time)
+    peers_path = RESULTS_DIR / f"work_precision_peers{suffix}.csv"
+    if args.replot:
+        args.stage = "report"
+    if args.stage in ("units", "all"):
+        measure_units(grid, args.stop_time, repeats, args.formulations, parts)
+    if args.stage in ("peers", "all"):
+        write_csv(measure_peers(grid, args.stop_time, repeats), peers_path)
+    if args.stage not in ("report", "all"):
+        return
     if args.replot:
         rows = read_csv(RESULTS_DIR / f"work_precision{suffix}.csv")
-        peers = read_csv(RESULTS_DIR / f"work_precision_peers{suffix}.csv")
     else:
-        rows = measure_units(grid, args.stop_time, repeats)
+        rows = collect_units(parts)
         write_csv(rows, RESULTS_DIR / f"work_precision{suffix}.csv")
-        peers = measure_peers(grid, args.stop_time, repeats)
-        write_csv(peers, RESULTS_DIR / f"work_precision_peers{suffix}.csv")
+    peers = read_csv(peers_path)
 
     for omega in CASES:
         for error_key, name in (("error_ref", "reference"), ("error_solver", "integration")):
