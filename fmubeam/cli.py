@@ -440,6 +440,22 @@ def cosim(args: argparse.Namespace) -> int:
     return cosim_command(args)
 
 
+# -- sweep --------------------------------------------------------------------------------
+
+
+def _sweep_arguments(parser: argparse.ArgumentParser) -> None:
+    from .batch import sweep_arguments
+
+    sweep_arguments(parser)
+
+
+@command("sweep", "run units over a grid of parameters and formulations", _sweep_arguments)
+def sweep(args: argparse.Namespace) -> int:
+    from .batch import sweep_command
+
+    return sweep_command(args)
+
+
 # -- entry point --------------------------------------------------------------------------
 
 
