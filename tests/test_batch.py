@@ -204,11 +204,13 @@ def test_grid_values_and_points() -> None:
 def test_sweep_command_writes_the_table_and_the_plot(
     units: dict[str, Path], cache_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    from fmubeam.cli import main as fmubeam
+
     monkeypatch.setenv("FMUBEAM_CACHE", str(cache_dir))
-    status = batch.main([
-        "sweep", "--grid", "spinup.Omega_s=2:6:2", "--grid", "formulation=kane,conventional",
+    status = fmubeam([
+        "-q", "sweep", "--grid", "spinup.Omega_s=2:6:2", "--grid", "formulation=kane,conventional",
         "--modes", "2", "--stop-time", "10", "--output-interval", "0.1", "--bound", "tip.v=5",
-        "--at", "tip.v=5", "--workers", "1", "--no-progress", "-o", str(tmp_path),
+        "--at", "tip.v=5", "--workers", "1", "-o", str(tmp_path),
     ])  # fmt: skip
     assert status == 0
     with (tmp_path / "sweep.csv").open(newline="") as handle:
