@@ -456,6 +456,26 @@ def sweep(args: argparse.Namespace) -> int:
     return sweep_command(args)
 
 
+# -- validate-formulations ----------------------------------------------------------------
+
+
+def _validate_arguments(parser: argparse.ArgumentParser) -> None:
+    from .validation import validate_arguments
+
+    validate_arguments(parser)
+
+
+@command(
+    "validate-formulations",
+    "every formulation as a unit against the geometrically exact reference: tables, figures",
+    _validate_arguments,
+)
+def validate_formulations(args: argparse.Namespace) -> int:
+    from .validation import validate_command
+
+    return validate_command(args)
+
+
 # -- entry point --------------------------------------------------------------------------
 
 

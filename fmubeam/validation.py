@@ -23,6 +23,8 @@ kind; the spin-up cases share a unit through its parameters) and cached by conte
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
 import os
 import platform
@@ -33,14 +35,15 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fmubeam import formulations
 from fmubeam.beam import BeamProperties, preset
-from fmubeam.hub import HubMotion, kane_spinup
-from fmubeam.modes import Modes
-from fmubeam.reference import converged_reference, peak_of
+
+if TYPE_CHECKING:
+    from fmubeam.hub import HubMotion
+    from fmubeam.modes import Modes
 
 SOLVER = {"solver.method": 2, "solver.rtol": 1e-8, "solver.atol": 1e-8}
 # Formulations whose axial strain couples u' and ½v'²: they need as many axial shapes
@@ -75,6 +78,8 @@ class Case:
 
     @property
     def hub(self) -> HubMotion:
+        from fmubeam.hub import HubMotion
+
         if self.free:
             return HubMotion(kind="free", J=self.free_hub_J, Omega_s=self.Omega_s, T_s=self.T_s)
         return HubMotion(kind="spinup", Omega_s=self.Omega_s, T_s=self.T_s)
@@ -90,6 +95,8 @@ def rigid_spinup_torque(
     beam: BeamProperties, J: float, Omega_s: float, T_s: float
 ) -> Callable[[float], float]:
     """τ(t) = (J + ∫ρx² dx) ω̇_Kane(t): zero after T_s (uniform beam, R = 0)."""
+    from fmubeam.hub import kane_spinup
+
     inertia = J + beam.rhoA * beam.L**3 / 3.0
 
     def torque(t: float) -> float:
@@ -114,6 +121,24 @@ CASES: tuple[Case, ...] = (
 )
 CASES_BY_KEY = {case.key: case for case in CASES}
 MODES_CASE = "kane_6"
+
+
+# The models and the reference load CasADi and SciPy: imported on first use, so that the
+# command line starts quickly.
+
+
+def _formulations():
+    """The formulation registry, :mod:`fmubeam.formulations`."""
+    from fmubeam import formulations
+
+    return formulations
+
+
+def _peak_of(t: np.ndarray, values: np.ndarray) -> tuple[float, float]:
+    """Signed extreme of ``values`` and its time (:func:`fmubeam.reference.peak_of`)."""
+    from fmubeam.reference import peak_of
+
+    return peak_of(t, values)
 
 
 # --- settings ----------------------------------------------------------------------------
@@ -162,13 +187,15 @@ class StudySettings:
 
     def axial_modes(self, formulation: str, inplane: int) -> int:
         """Axial modes that go with ``inplane`` bending modes (0 without an axial field)."""
-        if not formulations.get(formulation).has_axial_field:
+        if not _formulations().get(formulation).has_axial_field:
             return 0
         if formulation in COUPLED_STRAIN:
             return inplane
         return self.decoupled_axial_modes
 
     def modes(self, formulation: str, inplane: int | None = None) -> Modes:
+        from fmubeam.modes import Modes
+
         inplane = self.inplane_modes if inplane is None else inplane
         return Modes(inplane=inplane, axial=max(self.axial_modes(formulation, inplane), 1))
 
@@ -219,10 +246,10 @@ class RunResult:
 
 def _output_names(formulation: str, free_hub: bool) -> list[str]:
     names = ["tip.v", "hub.omega"]
-    if formulations.get(formulation).axial != "rigid":
+    if _formulations().get(formulation).axial != "rigid":
         names.append("tip.u")
     if free_hub:
-        names.append("H")
+        names += ["H", "energy.kinetic", "energy.strain"]
     return names
 
 
@@ -263,18 +290,21 @@ def run_unit(request: UnitRequest) -> list[RunResult]:
                 else None
             )
             failure = None
+            unit_log = io.StringIO()  # the unit's log messages, printed by fmpy
             try:
-                data = runner.simulate(
-                    start_values=run.start_values,
-                    stop_time=request.stop_time,
-                    output_interval=request.output_interval,
-                    input=signal,
-                    output=names,
-                )
+                with contextlib.redirect_stdout(unit_log):
+                    data = runner.simulate(
+                        start_values=run.start_values,
+                        stop_time=request.stop_time,
+                        output_interval=request.output_interval,
+                        input=signal,
+                        output=names,
+                    )
                 histories = {"time": np.array(data["time"])}
                 histories.update({n: np.array(data[n]) for n in names})
             except Exception as error:  # a divergent model may stop its solver
-                failure = f"{type(error).__name__}: {error}"
+                messages = unit_log.getvalue().strip().splitlines()
+                failure = messages[0] if messages else f"{type(error).__name__}: {error}"
                 histories = {}
             results.append(
                 RunResult(
@@ -301,6 +331,7 @@ class ReferenceRun:
     tip_u: np.ndarray
     omega: np.ndarray
     H: np.ndarray
+    energy: np.ndarray
     levels: tuple[tuple[int, float], ...]
     peak_error: float
     tip_v_error: float
@@ -310,6 +341,8 @@ class ReferenceRun:
 def run_reference(case_key: str, settings: StudySettings) -> ReferenceRun:
     """Refine the exact beam elements and the time step until the case is converged."""
     import warnings
+
+    from fmubeam.reference import converged_reference
 
     case = CASES_BY_KEY[case_key]
     torque = case.torque()
@@ -333,6 +366,7 @@ def run_reference(case_key: str, settings: StudySettings) -> ReferenceRun:
         result.tip_u,
         result.omega,
         result.H,
+        result.total_energy,
         result.error.levels,
         result.error.peak_error,
         result.error.tip_v_error,
@@ -354,18 +388,21 @@ class Measures:
     residual_amplitude: float
     tip_u_mean: float | None  # mean axial tip displacement after spin-up
     final_omega: float
+    energy_drift: float | None = None  # free hub: relative change of E from T_s to the end
+    momentum_drift: float | None = None  # free hub: the same for H
 
 
-def measure(
-    t: np.ndarray,
-    tip_v: np.ndarray,
-    tip_u: np.ndarray | None,
-    omega: np.ndarray,
-    reference: ReferenceRun,
-    T_s: float,
-) -> Measures:
-    """Peak, errors on the reference's output times, residual vibration, mean stretch."""
-    peak, peak_time = peak_of(t, tip_v)
+def drift_after(t: np.ndarray, values: np.ndarray, T_s: float) -> float:
+    """Largest relative change of ``values`` after T_s (τ = 0 there: it should stay)."""
+    after = values[t >= T_s]
+    return float(np.max(np.abs(after - after[0])) / abs(after[0]))
+
+
+def measure(histories: dict[str, np.ndarray], reference: ReferenceRun, T_s: float) -> Measures:
+    """Peak, errors on the reference's output times, residual vibration, mean stretch and,
+    for a free hub, the drift of energy and angular momentum once the torque is off."""
+    t, tip_v, tip_u = histories["time"], histories["tip.v"], histories.get("tip.u")
+    peak, peak_time = _peak_of(t, tip_v)
     on_reference = np.interp(reference.t, t, tip_v)
     difference = on_reference - reference.tip_v
     after = t >= T_s
@@ -378,7 +415,11 @@ def measure(
         rms_error=float(np.sqrt(np.mean(difference**2))),
         residual_amplitude=residual,
         tip_u_mean=tip_u_mean,
-        final_omega=float(omega[-1]),
+        final_omega=float(histories["hub.omega"][-1]),
+        energy_drift=drift_after(t, histories["energy.kinetic"] + histories["energy.strain"], T_s)
+        if "energy.kinetic" in histories
+        else None,
+        momentum_drift=drift_after(t, histories["H"], T_s) if "H" in histories else None,
     )
 
 
@@ -406,6 +447,8 @@ def frequency_check(settings: StudySettings) -> FrequencyCheck:
     """Steady-spin frequencies of every model (no time integration) and of the reference."""
     from fmubeam.analysis import natural_frequencies
     from fmubeam.assembly import build_model
+    from fmubeam.hub import HubMotion
+    from fmubeam.modes import Modes
     from fmubeam.reference import natural_frequencies as reference_frequencies
 
     published = _published_flapwise()
@@ -415,7 +458,7 @@ def frequency_check(settings: StudySettings) -> FrequencyCheck:
     flapwise: dict[str, list[float]] = {}
     chordwise: dict[str, list[float]] = {}
     n = settings.frequency_modes
-    for key in formulations.KEYS:
+    for key in _formulations().KEYS:
         axial = max(settings.axial_modes(key, n), 1)
         flap_model = build_model(
             key, beam, HubMotion(kind="constant"), Modes(inplane=0, outofplane=n, axial=axial)
@@ -489,6 +532,8 @@ class Study:
 
 def _unit_requests(settings: StudySettings) -> list[UnitRequest]:
     """The units of the study and the runs each serves, biggest first."""
+    from fmubeam.modes import Modes
+
     requests: list[UnitRequest] = []
     spinup = [k for k in settings.cases if not CASES_BY_KEY[k].free]
     free = [k for k in settings.cases if CASES_BY_KEY[k].free]
@@ -503,7 +548,7 @@ def _unit_requests(settings: StudySettings) -> list[UnitRequest]:
             "beam.rhoA": beam.rhoA,
             "beam.EI": beam.EI,
         }
-        spec = formulations.get(key)
+        spec = _formulations().get(key)
         if spec.has_axial_field or key == "laskin":
             values["beam.EA"] = beam.EA
         if key == "likins":
@@ -515,7 +560,7 @@ def _unit_requests(settings: StudySettings) -> list[UnitRequest]:
         output_interval=settings.output_interval,
         cache_dir=settings.cache_dir,
     )
-    for key in formulations.KEYS:
+    for key in _formulations().KEYS:
         modes = settings.modes(key)
         runs = [spinup_run(key, c, "main") for c in spinup]
         if runs:
@@ -524,7 +569,7 @@ def _unit_requests(settings: StudySettings) -> list[UnitRequest]:
             run = RunRequest("main", {}, case_key, free_hub=True)
             requests.append(UnitRequest(key, modes, case_key, (run,), **common))
     if MODES_CASE in settings.cases:
-        for key in formulations.KEYS:
+        for key in _formulations().KEYS:
             if key == "conventional":  # diverges: its error says nothing about the modes
                 continue
             for count in settings.mode_study_counts(key):
@@ -574,11 +619,14 @@ def run_study(
         reference_jobs: dict[Future, str] = {
             pool.submit(run_reference, key, settings): key for key in settings.cases
         }
+        frequency_job = pool.submit(frequency_check, settings)
         unit_jobs = [pool.submit(run_unit, request) for request in requests]
-        frequencies = frequency_check(settings)
-        progress(f"frequency check: {frequencies.seconds:.1f} s")
         done = 0
-        for job in as_completed([*reference_jobs, *unit_jobs]):
+        for job in as_completed([*reference_jobs, frequency_job, *unit_jobs]):
+            if job is frequency_job:
+                frequencies = job.result()
+                progress(f"frequency check: {frequencies.seconds:.1f} s")
+                continue
             if job in reference_jobs:
                 reference = references[reference_jobs[job]] = job.result()
                 progress(
@@ -635,10 +683,7 @@ def _assemble(
         if result.failure:
             failures.append(f"{case_key} {result.formulation} {result.modes}: {result.failure}")
             continue
-        h = result.histories
-        values = measure(
-            h["time"], h["tip.v"], h.get("tip.u"), h["hub.omega"], references[case_key], case.T_s
-        )
+        values = measure(result.histories, references[case_key], case.T_s)
         label = result.request.label
         if label == "main":
             runs[case_key][result.formulation] = result
@@ -660,7 +705,7 @@ def _assemble(
         references,
         runs,
         measures,
-        {k: dict(sorted(mode_runs[k].items())) for k in formulations.KEYS if k in mode_runs},
+        {k: dict(sorted(mode_runs[k].items())) for k in _formulations().KEYS if k in mode_runs},
         {k: dict(sorted(v.items())) for k, v in locking.items()},
         frequencies,
         closed_form,
@@ -712,7 +757,7 @@ def plot_case(study: Study, case_key: str, path: Path) -> None:
     plt = _pyplot()
     case = CASES_BY_KEY[case_key]
     reference = study.references[case_key]
-    runs = {k: study.runs[case_key][k] for k in formulations.KEYS if k in study.runs[case_key]}
+    runs = {k: study.runs[case_key][k] for k in _formulations().KEYS if k in study.runs[case_key]}
     panels = 3 if case.free else 2
     figure, axes = plt.subplots(
         panels, 1, figsize=(10, 3.4 * panels + 1.0), sharex=True, constrained_layout=True
@@ -759,9 +804,9 @@ def plot_modes(study: Study, path: Path) -> None:
     """Error against the number of in-plane modes on Kane's case at Ω_s = 6 (log scale)."""
     plt = _pyplot()
     reference = study.references[MODES_CASE]
-    peak_reference, _ = peak_of(reference.t, reference.tip_v)
+    peak_reference, _ = _peak_of(reference.t, reference.tip_v)
     figure, (left, right) = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
-    for key in formulations.KEYS:
+    for key in _formulations().KEYS:
         by_count = study.mode_runs.get(key)
         if not by_count:
             continue
@@ -801,7 +846,7 @@ def plot_locking(study: Study, path: Path) -> None:
     """hanagud_sarkar's peak error against the number of axial modes, rod vs complete."""
     plt = _pyplot()
     reference = study.references[MODES_CASE]
-    peak_reference, _ = peak_of(reference.t, reference.tip_v)
+    peak_reference, _ = _peak_of(reference.t, reference.tip_v)
     figure, axis = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
     for basis, marker in (("rod", "s"), ("complete", "o")):
         counts = list(study.locking[basis])
@@ -833,7 +878,7 @@ def plot_frequencies(study: Study, path: Path) -> None:
     right.plot(rates, check.reference_chordwise, "ko", markersize=8, label="reference")
     expected = np.sqrt(np.maximum(np.array(check.published_flapwise) ** 2 - rates**2, 0.0))
     right.plot(rates, expected, "k--", label="√(ω_f² − Ω²), published ω_f")
-    for key in formulations.KEYS:
+    for key in _formulations().KEYS:
         style = {"color": COLOURS[key], "linestyle": STYLES.get(key, "-"), "linewidth": 1.3}
         left.plot(rates, check.flapwise[key], label=key, **style)
         right.plot(rates, check.chordwise[key], label=key, **style)
@@ -883,7 +928,7 @@ def case_table(study: Study, case_key: str) -> list[str]:
     """The table of one case, a Markdown list of lines."""
     case = CASES_BY_KEY[case_key]
     reference = study.references[case_key]
-    peak, peak_time = peak_of(reference.t, reference.tip_v)
+    peak, peak_time = _peak_of(reference.t, reference.tip_v)
     after = reference.t >= case.T_s
     reference_residual = 0.5 * float(np.ptp(reference.tip_v[after]))
     reference_u = float(np.mean(reference.tip_u[after]))
@@ -894,20 +939,22 @@ def case_table(study: Study, case_key: str) -> list[str]:
     )
     rule = "|---|---:|---:|---:|---:|---:|---:|---:|---:|"
     if case.free:
-        header += " hub spin at the end (rad/s) |"
-        rule += "---:|"
+        header += " hub spin at the end (rad/s) | energy drift after T_s | H drift after T_s |"
+        rule += "---:|---:|---:|"
     lines = [header, rule]
     row = (
         f"| **reference** | {peak:.6f} | {peak_time:.3f} | — | — | — "
         f"| {_number(reference_residual)} | {reference_u * 1e3:.4f} | — |"
     )
     if case.free:
-        row += f" {reference.omega[-1]:.4f} |"
+        energy_drift = drift_after(reference.t, reference.energy, case.T_s)
+        momentum_drift = drift_after(reference.t, reference.H, case.T_s)
+        row += f" {reference.omega[-1]:.4f} | {energy_drift:.2e} | {momentum_drift:.2e} |"
     lines.append(row)
-    for key in formulations.KEYS:
+    for key in _formulations().KEYS:
         values = study.measures[case_key].get(key)
         if values is None:
-            lines.append(f"| {key} | failed | | | | | | | |" + (" |" if case.free else ""))
+            lines.append(f"| {key} | failed | | | | | | | |" + (" | | |" if case.free else ""))
             continue
         diverged = abs(values.peak) > 10 * abs(peak)
         stretch = values.tip_u_mean
@@ -920,7 +967,10 @@ def case_table(study: Study, case_key: str) -> list[str]:
             f"| {'—' if stretch is None else _percent(stretch, reference_u)} |"
         )
         if case.free:
-            row += f" {_number(values.final_omega, 5)} |"
+            row += (
+                f" {_number(values.final_omega, 5)} | {values.energy_drift:.2e} "
+                f"| {values.momentum_drift:.2e} |"
+            )
         lines.append(row)
     if case_key in study.closed_form:
         closed = study.closed_form[case_key]
@@ -944,126 +994,167 @@ def case_table(study: Study, case_key: str) -> list[str]:
 def _reading(study: Study) -> list[str]:
     """The short reading of the results, with the measured numbers."""
     prescribed = [k for k in study.settings.cases if not CASES_BY_KEY[k].free]
+    free = [k for k in study.settings.cases if CASES_BY_KEY[k].free]
     lines: list[str] = []
 
-    def peak_change(case_key: str, key: str) -> float:
-        reference_peak, _ = peak_of(study.references[case_key].t, study.references[case_key].tip_v)
-        values = study.measures[case_key].get(key)
-        return math.inf if values is None else 100.0 * (values.peak / reference_peak - 1.0)
+    def reference_peak(case_key: str) -> float:
+        return _peak_of(study.references[case_key].t, study.references[case_key].tip_v)[0]
 
-    good = [
-        key
-        for key in formulations.KEYS
-        if all(abs(peak_change(c, key)) < 1.0 for c in prescribed if c != "kane_1")
-    ]
-    worst = {key: max(abs(peak_change(c, key)) for c in prescribed) for key in good}
+    def peak_change(case_key: str, key: str) -> float:
+        values = study.measures[case_key].get(key)
+        return math.inf if values is None else 100.0 * (values.peak / reference_peak(case_key) - 1)
+
+    def changes(key: str, cases: list[str]) -> str:
+        return ", ".join(f"{peak_change(c, key):+.3g} % ({c})" for c in cases)
+
+    fast = [c for c in prescribed if CASES_BY_KEY[c].Omega_s > 1.0]
+    good = [k for k in _formulations().KEYS if all(abs(peak_change(c, k)) < 1.0 for c in fast)]
+    worst = {key: max(abs(peak_change(c, key)) for c in fast) for key in good}
     lines.append(
         "**Agreement.** Within 1 % of the reference peak on every prescribed spin-up above "
         f"1 rad/s: {', '.join(f'`{k}` (worst {worst[k]:.2g} %)' for k in good)}. "
-        "These keep the axial load that the spin-up itself produces, from the current hub "
-        "rates: the complete model and the DF-1 moderate-strain model through the axial "
-        "field, Kane's and Vigneron's through the foreshortening in the kinetic energy, "
-        "Laskin's through the quasi-steady stretch and Banerjee's through the inertia-load "
-        "stress."
+        "Each keeps the axial load that the spin-up itself produces at the current hub rate: "
+        "`nonlinear` and `hanagud_sarkar` through the axial field and its coupled strain, "
+        "`kane` and `vigneron` through the foreshortening in the kinetic energy, "
+        "`kaza_kvaternik` through both, `laskin` through the quasi-steady stretch, "
+        "`banerjee` through the inertia-load stress. In the planar spin-up `kane`, "
+        "`vigneron`, `laskin` and `banerjee` are the same linear equations to within the "
+        "tabulated digits; their peak is a little too large "
+        f"({changes('kane', fast)} for `kane`), the error of a model truncated at second "
+        "order in the deflection, and it grows with the deflection."
     )
     if "kane_1" in study.settings.cases:
-        spread = [abs(peak_change("kane_1", k)) for k in formulations.KEYS]
+        spread = [abs(peak_change("kane_1", k)) for k in _formulations().KEYS]
         lines.append(
-            f"At Ω_s = 1 rad/s, below the first bending frequency, all nine peaks are within "
-            f"{max(spread):.2g} % of the reference (conventional included): stiffening matters "
-            "only once the spin approaches the bending frequency."
+            "At Ω_s = 1 rad/s, below the first bending frequency, all nine peaks are within "
+            f"{max(spread):.2g} % of the reference, `conventional` "
+            f"({peak_change('kane_1', 'conventional'):+.3g} %) and `likins` "
+            f"({peak_change('kane_1', 'likins'):+.3g} %) included: stiffening matters little "
+            "until the spin approaches the bending frequency."
         )
     likins = {c: peak_change(c, "likins") for c in prescribed}
     lines.append(
-        "**Likins** departs: its axial load is frozen at the nominal final spin (Sharf Eq. 27), "
-        "which is right once the spin is steady and over-stiff during the spin-up, when the "
-        "actual spin and hence the centrifugal load are smaller. Its peak is off by "
-        + ", ".join(f"{v:+.3g} % ({c})" for c, v in likins.items())
-        + "."
+        "**Likins departs.** Its axial load is frozen at the nominal (final) spin, "
+        "P = ρΩ²∫ₓᴸ(R + ζ)dζ (Sharf Eq. 27). That is right once the spin is steady, and "
+        "over-stiff during the spin-up, when the actual spin and its centrifugal load are "
+        f"smaller: the peak is off by {changes('likins', prescribed)}, and it comes late."
     )
-    kane_cases = [c for c in prescribed if c.startswith("kane_") and c != "kane_1"]
-    growing = [abs(likins[c]) for c in sorted(kane_cases, key=lambda c: CASES_BY_KEY[c].Omega_s)]
+    kane_cases = sorted(
+        (c for c in prescribed if c.startswith("kane_")), key=lambda c: CASES_BY_KEY[c].Omega_s
+    )
+    growing = [abs(likins[c]) for c in kane_cases]
     if len(growing) > 1 and growing == sorted(growing):
         lines[-1] += (
-            " On Kane's beam the error grows with Ω_s: the frozen load grows like Ω_s², "
-            "while during the spin-up the beam feels only the current ω(t)²."
+            " On Kane's beam the error grows with Ω_s: the frozen load grows like Ω_s², the "
+            "load the beam actually carries like ω(t)²."
         )
-    for key, why in (
-        (
-            "laskin",
-            "the quasi-steady field follows the current rate, so the stiffening is right "
-            "during the spin-up too; what Laskin's model leaves out is the coupling of the "
-            "transient axial motion with the rates, small here",
-        ),
-        (
-            "banerjee",
-            "the inertia-load stress follows the rates and accelerations of the rigid "
-            "motion; it neglects the elastic part of the acceleration and assumes no load "
-            "other than inertia, both small for a spin-up of a single beam",
-        ),
-    ):
-        changes = ", ".join(f"{peak_change(c, key):+.3g} % ({c})" for c in prescribed)
-        lines.append(f"**{key}**: peak {changes}: {why}.")
-    free = [k for k in study.settings.cases if CASES_BY_KEY[k].free]
+    if "likins" in study.measures.get("kane_6", {}):
+        values = study.measures["kane_6"]["likins"]
+        lines[-1] += (
+            " Its steady-spin frequencies are right (below), which is exactly Likins' "
+            f"premise; in the time history the residual vibration after T_s "
+            f"({_number(values.residual_amplitude, 2)} m at Ω_s = 6 against the reference's "
+            f"{_number(0.5 * float(np.ptp(_after(study.references['kane_6']))), 2)} m) "
+            "carries the wrong spin-up with it."
+        )
+    lines.append(
+        "**Laskin and Banerjee follow the rates.** Laskin's quasi-steady field "
+        "(EA u_qs'' = −ρ(R + x + u_qs)ω², Eqs. 38-39) and Banerjee's inertia-load stress "
+        "(Eqs. 43-50) are evaluated at the current ω(t) and ω̇(t), so with a prescribed hub "
+        f"they stiffen as much as the spin-up really does: `laskin` {changes('laskin', fast)}, "
+        f"`banerjee` {changes('banerjee', fast)}, the same as `kane`."
+    )
     for case_key in free:
         reference = study.references[case_key]
-        text = []
-        for key in ("likins", "laskin", "banerjee", "nonlinear", "kane"):
-            values = study.measures[case_key].get(key)
+        measures = study.measures[case_key]
+        reference_residual = 0.5 * float(np.ptp(_after(reference)))
+        parts = []
+        for key in ("kane", "nonlinear", "laskin", "banerjee", "likins"):
+            values = measures.get(key)
             if values is not None:
-                text.append(
-                    f"`{key}` {peak_change(case_key, key):+.3g} % peak, "
-                    f"final spin {values.final_omega:.4f} rad/s"
+                parts.append(
+                    f"`{key}` {_number(values.residual_amplitude, 3)} m, energy drift "
+                    f"{values.energy_drift:.1e}, H drift {values.momentum_drift:.1e}"
                 )
         lines.append(
-            "**Free hub.** With the hub free the spin follows the torque and the beam's "
-            f"reaction; the reference ends at {reference.omega[-1]:.4f} rad/s. "
-            + "; ".join(text)
-            + ". The stiffening potentials of Likins, Laskin and Banerjee act on the beam "
-            "only (the hub motion is taken as given in them), so the hub never feels them: "
-            "the angular momentum is kept, the energy is not."
+            "**Where Laskin and Banerjee depart: the free hub.** Their stiffening potentials "
+            "take the hub motion as given and act on the beam only; the hub never feels the "
+            "reaction. With a prescribed hub that does not matter. With a free hub (τ = 0 "
+            "after T_s, so energy and angular momentum must stay constant) the beam and the "
+            "hub exchange motion, and these models get the exchange wrong: residual vibration "
+            f"amplitude after T_s against the reference's {_number(reference_residual, 3)} m: "
+            + "; ".join(parts)
+            + ". Angular momentum is kept (the hub equation is exact), energy is not, and the "
+            "residual vibration is too small. This is Sharf's objection to Banerjee & "
+            "Dickens (§4.3): the stress that stiffens must be the complete stress, including "
+            "that of the interbody (here hub) forces, not only that of the inertia loading."
         )
+        conventional = measures.get("conventional")
+        if conventional is not None:
+            lines.append(
+                f"On the free hub `conventional` reaches {_number(conventional.peak, 3)} m and "
+                f"drags the hub down to {conventional.final_omega:.3g} rad/s (the reference "
+                f"ends at {reference.omega[-1]:.4f} rad/s)."
+            )
     conventional = [
-        f"{c}: max |tip v| {_number(study.measures[c]['conventional'].peak, 3)} m"
-        for c in prescribed
+        f"{c} {_number(study.measures[c]['conventional'].peak, 2)} m"
+        for c in fast
         if "conventional" in study.measures[c]
     ]
     lines.append(
-        "**Conventional** (premature linearisation, no stiffening) diverges once the spin "
-        "passes the first bending frequency, 3.80 rad/s for Kane's beam, 2.91 rad/s for "
-        "Wu & Haug's: the centrifugal softening −Ω²∫ρv² is left without the stiffening "
-        f"that balances it ({'; '.join(conventional)})."
+        "**Conventional diverges.** Premature linearisation (Sharf §2, DF-1 with the linear "
+        "strain ε = u') leaves the centrifugal softening −½ω²∫ρv² without the stiffening "
+        "that balances it; once the spin passes the first bending frequency (3.80 rad/s for "
+        "Kane's beam, 2.91 rad/s for Wu & Haug's) the in-plane bending has negative stiffness "
+        f"and the tip runs away (largest |tip v| by 30 s: {'; '.join(conventional)})."
     )
     rod, complete = study.locking.get("rod", {}), study.locking.get("complete", {})
     if rod and complete:
-        reference = study.references[MODES_CASE]
-        reference_peak, _ = peak_of(reference.t, reference.tip_v)
 
         def row(values: dict[int, Measures]) -> str:
             return ", ".join(
-                f"{n}: {100 * (m.peak / reference_peak - 1):+.3g} %" for n, m in values.items()
+                f"{n}: {100 * (m.peak / reference_peak(MODES_CASE) - 1):+.3g} %"
+                for n, m in values.items()
             )
 
+        missing = [n for n in study.settings.locking_axial_counts if n not in complete]
         lines.append(
-            "**Membrane locking.** A DF-1 model with the moderate strain u' + ½v'² needs an "
-            "axial field that can cancel ½v'² where the beam is free of axial load, at the "
-            "tip. The fixed-free rod modes all have zero slope at the tip, so they cannot: "
-            "the axial strain stays spuriously large, the bending is locked (too stiff) and "
-            "the deflection comes out too small. Peak error of `hanagud_sarkar` with "
-            f"{study.settings.locking_inplane_modes} in-plane modes against the number of "
-            f"axial modes, rod basis: {row(rod)}; complete basis sin(iπξ/2): {row(complete)}."
+            "**Membrane locking.** The DF-1 strain u' + ½v'² must be able to vanish at the "
+            "free tip, where the axial load is zero but v' is not. The fixed-free rod modes "
+            "sin((2i − 1)πξ/2) all have zero slope at the tip, so u' cannot cancel ½v'² "
+            "there: a spurious axial strain is left, the bending is locked (too stiff) and "
+            "the deflection comes out far too small, improving only slowly with more axial "
+            f"modes. Peak error of `hanagud_sarkar` ({study.settings.locking_inplane_modes} "
+            f"in-plane modes, Kane Ω_s = 6) against the number of axial modes, rod basis: "
+            f"{row(rod)}; complete basis sin(iπξ/2): {row(complete)}"
+            + (
+                f" ({', '.join(map(str, missing))} complete modes: the unit's Radau solver "
+                "stopped, see the failed runs above)"
+                if missing
+                else ""
+            )
+            + ". With one axial mode both bases are the same shape and give the same answer."
         )
     if study.mode_runs:
-        floor = {k: min(m.max_error for m in v.values()) for k, v in study.mode_runs.items()}
+        largest = {k: max(v) for k, v in study.mode_runs.items()}
+        errors = ", ".join(
+            f"`{k}` {_number(study.mode_runs[k][n].max_error, 2)} m ({n} modes)"
+            for k, n in largest.items()
+        )
         lines.append(
-            "**Modes.** The smallest largest-error over the mode counts tried (Kane, "
-            "Ω_s = 6): "
-            + ", ".join(f"`{k}` {_number(e, 2)} m" for k, e in floor.items())
-            + ". The linear formulations converge in a few modes to their own model error; "
-            "the DF-1 ones need as many axial as bending modes and converge more slowly, "
-            "from the stiff side."
+            "**Modes.** The linear formulations reach their own model error with 3 to 4 "
+            "bending modes and stay there. The DF-1 formulations with the coupled strain "
+            "need as many axial shapes of the complete basis as bending modes and converge "
+            "slowly, from the stiff side; their units also cost the most to build and run. "
+            f"Largest tip error at the most modes tried: {errors}."
         )
     return lines
+
+
+def _after(reference: ReferenceRun) -> np.ndarray:
+    """The reference's tip deflection after the spin-up."""
+    case = CASES_BY_KEY[reference.case]
+    return reference.tip_v[reference.t >= case.T_s]
 
 
 def write_report(study: Study, out_dir: str | os.PathLike, command: str | None = None) -> Path:
@@ -1128,7 +1219,7 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
     if study.mode_runs:
         plot_modes(study, figures / "modes.png")
         reference = study.references[MODES_CASE]
-        reference_peak, _ = peak_of(reference.t, reference.tip_v)
+        reference_peak, _ = _peak_of(reference.t, reference.tip_v)
         counts = sorted({n for v in study.mode_runs.values() for n in v})
         lines += [
             "## Error against the number of modes (Kane, Ω_s = 6 rad/s)",
@@ -1165,9 +1256,13 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
             "|---|---:|---:|---:|---:|",
         ]
         reference = study.references[MODES_CASE]
-        reference_peak, _ = peak_of(reference.t, reference.tip_v)
+        reference_peak, _ = _peak_of(reference.t, reference.tip_v)
         for basis, by_count in study.locking.items():
-            for count, values in by_count.items():
+            for count in settings.locking_axial_counts:
+                values = by_count.get(count)
+                if values is None:
+                    lines.append(f"| {basis} | {count} | the unit's solver failed | | |")
+                    continue
                 lines.append(
                     f"| {basis} | {count} | {values.peak:.6f} "
                     f"| {_percent(values.peak, reference_peak)} | {_number(values.max_error, 3)} |"
@@ -1182,7 +1277,7 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
 def _frequency_section(study: Study, figures: Path) -> list[str]:
     check = study.frequencies
     plot_frequencies(study, figures / "frequencies.png")
-    keys = formulations.KEYS
+    keys = _formulations().KEYS
     lines = [
         "## Rotating-beam frequencies",
         "",
