@@ -41,7 +41,7 @@ from tests.test_fmu_units import Unit, expect_error, oscillator_model, stiff_mod
 HELPERS = Path(__file__).parent / "robustness_helpers"
 NAN, INF = math.nan, math.inf
 DISCARD, ERROR = 2, 3
-FUZZ_EXAMPLES = int(os.environ.get("FMUBEAM_FUZZ_EXAMPLES", "30"))
+FUZZ_EXAMPLES = int(os.environ.get("FMUBEAM_FUZZ_EXAMPLES", "60"))
 STATE_HEADER_BYTES = 80  # magic, format version, state size, GUID: then the unit's state
 
 

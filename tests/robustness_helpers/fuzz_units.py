@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import struct
 import sys
 
 import fmpy
@@ -62,10 +63,20 @@ step_sizes = st.one_of(
     st.sampled_from((0.0, -0.1, math.nan, math.inf, -math.inf, 5e-324, 1e-9)),
     st.floats(1e-3, 0.5),
 )
-# value references: the unit's own (small numbers) and any other
-references = st.one_of(st.integers(0, 40), st.integers(0, 2**32 - 1))
+# value references: ("own", k) is the unit's k-th variable (modulo their number), ("any", r)
+# any number at all
+references = st.one_of(
+    st.tuples(st.just("own"), st.integers(0, 1000)),
+    st.tuples(st.just("own"), st.integers(0, 1000)),
+    st.tuples(st.just("any"), st.integers(0, 2**32 - 1)),
+)
 integers = st.one_of(st.integers(-3, 4), st.sampled_from((2**31 - 1, -(2**31))))
 byte_flips = st.tuples(st.integers(0, 10**6), st.integers(1, 255))  # (position, xor mask)
+# 8-byte words written over a saved state: NaN, infinities, huge numbers, garbage integers
+damage_words = st.one_of(
+    st.sampled_from(NASTY).map(lambda v: struct.pack("d", v)),
+    st.integers(-(2**63), 2**63 - 1).map(lambda v: struct.pack("q", v)),
+)
 # solver.max_steps stays small so a step that cannot succeed fails quickly
 max_steps = st.sampled_from((-1, 0, 1, 5, 50, 500))
 
@@ -82,6 +93,7 @@ class Unit:
         self.real_names = [n for n, t in self.types.items() if t == "Real"]
         self.states = [v.name for v in self.description.modelVariables if v.derivative]
         self.state_count = len(self.description.derivatives)
+        self.references = sorted(self.vr.values())
         self.settable = [
             v.name
             for v in self.description.modelVariables
@@ -108,7 +120,7 @@ class Unit:
         self.callbacks.logger = fmi2CallbackLoggerTYPE(logger)
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        self.reference = self.legal_run(fresh=True)
+        self.fresh_run = self.legal_run(fresh=True)
 
     def instantiate(self) -> None:
         self.fmu.instantiate(callbacks=self.callbacks)
@@ -117,6 +129,11 @@ class Unit:
         """fmi2FreeInstance, keeping the library loaded (FMPy's freeInstance unloads it)."""
         self.fmu.fmi2FreeInstance(self.fmu.component)
         self.fmu.component = None
+
+    def value_reference(self, choice: tuple[str, int]) -> int:
+        """A value reference drawn by the ``references`` strategy."""
+        kind, number = choice
+        return self.references[number % len(self.references)] if kind == "own" else number
 
     def vector(self, function) -> list[float]:
         """Call an ME function that fills an array of the unit's states, e.g. derivatives."""
@@ -201,6 +218,14 @@ class UnitMachine(RuleBasedStateMachine):
             self.time = start
 
     @rule()
+    def start_legally(self) -> None:
+        """Set-up and initialization in one go, so that many sequences reach stepping."""
+        if self.call(UNIT.fmu.setupExperiment, None, 0.0) is not FAILED:
+            self.time = 0.0
+        self.call(UNIT.fmu.enterInitializationMode)
+        self.call(UNIT.fmu.exitInitializationMode)
+
+    @rule()
     def enter_initialization(self) -> None:
         self.call(UNIT.fmu.enterInitializationMode)
 
@@ -221,7 +246,7 @@ class UnitMachine(RuleBasedStateMachine):
     def reset_then_legal_run_matches_a_fresh_instance(self) -> None:
         if self.call(UNIT.fmu.reset) is FAILED:
             return
-        assert UNIT.legal_run(fresh=False) == UNIT.reference
+        assert UNIT.legal_run(fresh=False) == UNIT.fresh_run
         UNIT.fmu.reset()
         self.time = 0.0
 
@@ -231,8 +256,8 @@ class UnitMachine(RuleBasedStateMachine):
 
     # -- values ------------------------------------------------------------------------
     @rule(reference=references, value=values)
-    def set_real(self, reference: int, value: float) -> None:
-        self.call(UNIT.fmu.setReal, [reference], [value])
+    def set_real(self, reference: tuple[str, int], value: float) -> None:
+        self.call(UNIT.fmu.setReal, [UNIT.value_reference(reference)], [value])
 
     @rule(index=st.integers(0, 1000), value=values)
     def set_settable(self, index: int, value: float) -> None:
@@ -251,8 +276,8 @@ class UnitMachine(RuleBasedStateMachine):
         self.call(UNIT.fmu.setInteger, [UNIT.vr["solver.max_steps"]], [value])
 
     @rule(reference=references)
-    def get_real(self, reference: int) -> None:
-        result = self.call(UNIT.fmu.getReal, [reference])
+    def get_real(self, reference: tuple[str, int]) -> None:
+        result = self.call(UNIT.fmu.getReal, [UNIT.value_reference(reference)])
         if result is not FAILED:
             self.assert_finite(result, "fmi2GetReal")
 
@@ -262,16 +287,22 @@ class UnitMachine(RuleBasedStateMachine):
         if result is not FAILED:
             self.assert_finite(result, "fmi2GetReal")
 
-    @rule(reference=st.integers(0, 40))
-    def other_types(self, reference: int) -> None:
+    @rule(reference=references)
+    def other_types(self, reference: tuple[str, int]) -> None:
+        reference = UNIT.value_reference(reference)
         self.call(UNIT.fmu.getInteger, [reference])
         self.call(UNIT.fmu.getBoolean, [reference])
         self.call(UNIT.fmu.setBoolean, [reference], [True])
         self.call(UNIT.fmu.getString, [reference])
 
     @rule(seed=values, known=references, unknown=references)
-    def directional_derivative(self, seed: float, known: int, unknown: int) -> None:
-        result = self.call(UNIT.fmu.getDirectionalDerivative, [unknown], [known], [seed])
+    def directional_derivative(self, seed: float, known, unknown) -> None:
+        result = self.call(
+            UNIT.fmu.getDirectionalDerivative,
+            [UNIT.value_reference(unknown)],
+            [UNIT.value_reference(known)],
+            [seed],
+        )
         if result is not FAILED:
             self.assert_finite(result, "fmi2GetDirectionalDerivative")
 
@@ -296,9 +327,29 @@ class UnitMachine(RuleBasedStateMachine):
         damaged = bytearray(data)
         for position, mask in flips:
             damaged[position % len(damaged)] ^= mask
-        state = self.call(UNIT.fmu.deSerializeFMUstate, bytes(damaged))
-        if state is not FAILED:
-            self.saved.append(state)
+        self.restore(bytes(damaged))
+
+    @precondition(lambda self: self.saved)
+    @rule(index=st.integers(0, 100), position=st.integers(0, 10**6), word=damage_words)
+    def serialize_overwrite_and_restore(self, index: int, position: int, word: bytes) -> None:
+        data = self.call(UNIT.fmu.serializeFMUState, self.saved[index % len(self.saved)])
+        if data is FAILED:
+            return
+        damaged = bytearray(data)
+        offset = 8 * (position % (len(damaged) // 8))
+        damaged[offset : offset + 8] = word
+        self.restore(bytes(damaged))
+
+    def restore(self, data: bytes) -> None:
+        """Deserialize ``data`` and set it: if the unit takes it, it must be a sane state."""
+        state = self.call(UNIT.fmu.deSerializeFMUstate, data)
+        if state is FAILED:
+            return
+        self.saved.append(state)
+        if self.call(UNIT.fmu.setFMUState, state) is not FAILED:
+            values = self.call(UNIT.fmu.getReal, [UNIT.vr[n] for n in UNIT.real_names])
+            if values is not FAILED:
+                self.assert_finite(values, "fmi2GetReal after restoring a state")
 
     # -- Co-Simulation -------------------------------------------------------------------
     @precondition(lambda self: UNIT.fmi_type == "CoSimulation")
