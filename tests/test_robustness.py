@@ -241,31 +241,46 @@ def test_scene_solver_values_the_unit_cannot_hold_fail_before_compiling(
 
 
 # -- command line -----------------------------------------------------------------------
+# tests/test_cli.py covers bad usage (exit 2), a bad or missing scene (exit 2, nothing
+# written), a formulation not in the scene and a missing compiler (exit 1).
 
 
 @pytest.fixture
-def cli_main():
+def cli_main(monkeypatch: pytest.MonkeyPatch, fmu_cache_dir: Path):
+    """fmubeam's main() with the session's unit cache."""
+    monkeypatch.setenv("FMUBEAM_CACHE", os.environ.get("FMUBEAM_CACHE") or str(fmu_cache_dir))
     return pytest.importorskip("fmubeam.cli").main
 
 
-@pytest.mark.parametrize("argv", [[], ["no-such-command"], ["build"], ["build", "--frobnicate"]])
-def test_cli_bad_usage_exits_2(cli_main, argv: list[str], capsys) -> None:
+def test_cli_unknown_option_exits_2(cli_main, capsys) -> None:
     with pytest.raises(SystemExit) as caught:
-        cli_main(argv)
+        cli_main(["build", "kane_spinup", "--frobnicate"])
     assert caught.value.code == 2
-    assert "usage" in capsys.readouterr().err
+    assert "unrecognized arguments: --frobnicate" in capsys.readouterr().err
 
 
-def test_cli_bad_scene_exits_2_and_writes_nothing(cli_main, tmp_path: Path, capsys) -> None:
-    missing = tmp_path / "missing.toml"
-    assert cli_main(["info", str(missing)]) == 2
-    assert "no such scene file" in capsys.readouterr().err
-    bad = tmp_path / "bad.toml"
-    bad.write_text(BASE_SCENE + "[modes]\ninplane = 10000")
-    out = tmp_path / "units"
-    assert cli_main(["-q", "build", str(bad), "-o", str(out)]) == 2
-    assert "modes.inplane = 10000" in capsys.readouterr().err
-    assert not out.exists() or not any(out.iterdir())
+@pytest.mark.parametrize("value", ["nan", "inf", "-1", "0"])
+def test_cli_stop_time_that_is_not_a_duration_exits_2_before_building(
+    cli_main, tmp_path: Path, value: str, capsys
+) -> None:
+    out = tmp_path / "out"
+    argv = ["-q", "simulate", "kane_spinup", "--formulations", "kane", "--stop-time", value]
+    assert cli_main([*argv, "-o", str(out)]) == 2
+    assert "stop time must be a number > 0" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [(["sweep", "--grid", "spinup.Omega_s=1", "--workers", "0"], "workers must be >= 1"),
+     (["sweep", "--grid", "spinup.Omega_s=1", "--modes", "10000"], "must be 0..40"),
+     (["cosim", "slew", "--step", "0"], "step_size must be > 0")],
+)  # fmt: skip
+def test_cli_bad_numbers_of_sweep_and_cosim_exit_1_with_the_reason(
+    cli_main, tmp_path: Path, argv: list[str], words: str, capsys
+) -> None:
+    assert cli_main(["-q", *argv, "-o", str(tmp_path / "out")]) == 1
+    assert words in capsys.readouterr().err
 
 
 # -- Python API ---------------------------------------------------------------------------
