@@ -76,6 +76,10 @@ def extracted(oscillator_fmu: Path, stiff_fmu: Path, beam_fmu: Path, tmp_path_fa
 
 
 # -- scene files --------------------------------------------------------------------------
+# tests/test_scene.py covers a missing key, a wrong type, unknown formulation, output, key,
+# top key and solver, a key of another hub kind, negative Omega_s and L, a fixed parameter
+# set at run time, an interval longer than the run, invalid TOML, a missing file and names
+# unknown to every unit; the rows below are the others.
 
 BASE_SCENE = """
 formulation = "kane"
@@ -88,7 +92,6 @@ kind = "spinup"
 
 SCENE_ROWS = [
     # missing keys
-    ("missing formulation", '[beam]\npreset = "kane1987"\n[hub]\nkind = "spinup"', "formulation"),
     ("missing [beam]", 'formulation = "kane"\n[hub]\nkind = "spinup"', "beam missing"),
     ("missing [hub]", 'formulation = "kane"\n[beam]\npreset = "kane1987"', "hub missing"),
     (
@@ -118,19 +121,14 @@ SCENE_ROWS = [
     ("stop_time a boolean", BASE_SCENE + "[simulation]\nstop_time = true", "stop_time = True"),
     ("[hub] a number", 'formulation = "kane"\nhub = 3\n[beam]\npreset = "kane1987"', "a table"),
     # unknown names
-    ("unknown top-level key", 'colour = "red"\n' + BASE_SCENE, "colour: unknown key"),
-    ("unknown formulation", BASE_SCENE.replace('"kane"', '"kame"'), "unknown name 'kame'"),
-    ("unknown output", 'outputs = ["tip.x"]\n' + BASE_SCENE, "unknown name 'tip.x'"),
     ("unknown preset", BASE_SCENE.replace("kane1987", "steel"), "beam.preset = 'steel'"),
     ("unknown hub kind", BASE_SCENE.replace('"spinup"', '"wobble"'), "hub.kind = 'wobble'"),
-    ("unknown solver method", BASE_SCENE + '[solver]\nmethod = "euler"', "solver.method"),
     (
         "unknown signal kind",
         BASE_SCENE.replace('"spinup"', '"input"') + "[simulation.inputs]\n"
         '"hub.omega" = { kind = "square" }',
         "kind = 'square'",
     ),
-    ("key of another hub kind", BASE_SCENE + "Omega = 3.0", "does not apply to hub kind"),
     ("misspelt modes key", BASE_SCENE + "[modes]\ninplanes = 2", "inplanes: unknown key"),
     # negative, zero
     (
@@ -147,11 +145,6 @@ SCENE_ROWS = [
         "output_interval = -0.01",
     ),
     ("zero stop time", BASE_SCENE + "[simulation]\nstop_time = 0.0", "stop_time = 0.0"),
-    (
-        "interval above stop time",
-        BASE_SCENE + "[simulation]\nstop_time = 1.0\noutput_interval = 2.0",
-        "<= stop_time",
-    ),
     ("no bending mode", BASE_SCENE + "[modes]\ninplane = 0", "at least one bending mode"),
     ("zero substeps", BASE_SCENE + "[solver]\nsubsteps = 0", "solver.substeps = 0"),
     ("negative modes", BASE_SCENE + "[modes]\naxial = -1", "modes.axial = -1"),
@@ -204,27 +197,16 @@ def test_bad_scene_is_refused_with_its_key(case: str, text: str, words: str) -> 
 
 @pytest.mark.parametrize(
     ("content", "words"),
-    [(None, "no such scene file"), (b"formulation = [", "not valid TOML"),
-     (b"\xff\xfe\x00", "cannot read"), ("folder", "cannot read")],
+    [(b"\xff\xfe\x00", "cannot read"), ("folder", "cannot read")],
 )  # fmt: skip
 def test_unreadable_scene_file(tmp_path: Path, content, words: str) -> None:
     path = tmp_path / "scene.toml"
     if content == "folder":
         path.mkdir()
-    elif content is not None:
+    else:
         path.write_bytes(content)
     with pytest.raises(SceneError, match=words):
         load_scene(path)
-
-
-def test_scene_names_are_checked_before_any_unit_is_written(tmp_path: Path) -> None:
-    text = BASE_SCENE + '[simulation]\nparameters = { "beam.XX" = 1.0 }'
-    scene = parse_scene(tomllib.loads(text), source="names.toml")
-    out = tmp_path / "out"
-    with pytest.raises(SceneError, match=r"'beam\.XX' is not one of the parameters"):
-        build_scene_units(scene, out, cache_dir=tmp_path / "cache")
-    assert not out.exists() or not any(out.iterdir())
-    assert not (tmp_path / "cache").exists() or not any((tmp_path / "cache").glob("*.fmu"))
 
 
 @pytest.mark.parametrize(
