@@ -277,7 +277,8 @@ class Scene:
 
 
 def check_names(scene: Scene, models: Mapping[str, Model]) -> None:
-    """Every start value, parameter, input and output the scene names exists in a unit."""
+    """Every start value, parameter, input, output and fixed parameter the scene names
+    exists in at least one of its units."""
     origin = scene.source
 
     def union(attribute: str) -> set[str]:
@@ -310,6 +311,13 @@ def check_names(scene: Scene, models: Mapping[str, Model]) -> None:
             raise SceneError(
                 f"{origin}: {key}: {name!r} is not one of the {what} of the scene's units; "
                 f"allowed: {', '.join(sorted(allowed)) or 'none'}"
+            )
+    folded = set().union(*(m.info.get("fixed", {}) for m in models.values()))
+    for name in scene.fixed:
+        if name not in folded:
+            raise SceneError(
+                f"{origin}: fixed: {name!r} is not a parameter of any unit of this scene "
+                f"(hub kind {scene.hub.kind!r}); parameters: {', '.join(sorted(parameters))}"
             )
     for name in scene.outputs or ():
         if name not in outputs:

@@ -304,6 +304,11 @@ BAD_SCENES = [
         lambda s: s.replace("output_interval = 0.1", "output_interval = 5.0"),
         ["simulation.output_interval", "stop_time"],
     ),
+    (
+        "fixed parameter no unit has",
+        lambda s: s.replace('fixed = ["hub.R", "hub.J"]', 'fixed = ["hub.R", "hub.Omega"]'),
+        ["fixed", "'hub.Omega'", "spinup.Omega_s"],
+    ),
     ("not TOML", lambda s: s + "\n[hub\n", ["not valid TOML"]),
 ]
 
