@@ -782,8 +782,8 @@ def plot_case(study: Study, case_key: str, path: Path) -> None:
     bottom.set_ylim(-limit, limit)
     bottom.axhline(0.0, color="black", linewidth=1.0)
     clipped = [k for k, c in zip(runs, curves, strict=True) if np.max(np.abs(c)) >= 2.0 * scale]
-    note = f" ({', '.join(clipped)} clipped: it diverges)" if clipped else ""
-    top.set_title(f"{case.title}: in-plane tip deflection{note}")
+    note = f"; {', '.join(clipped)} diverges and is clipped" if clipped else ""
+    top.set_title(f"{case.title}\nin-plane tip deflection (reference bold{note})")
     top.set_ylabel("tip v (m)")
     bottom.set_ylabel("tip v − reference (m)")
     bottom.set_title("difference from the reference (formulations far off are clipped)")
@@ -855,6 +855,19 @@ def plot_locking(study: Study, path: Path) -> None:
             [abs(study.locking[basis][n].peak / peak_reference - 1) for n in counts],
             marker=marker,
             label=f'axial_basis="{basis}"',
+        )
+    counts = study.settings.locking_axial_counts
+    axis.set_xticks(counts, [str(n) for n in counts])
+    axis.minorticks_off()
+    failed = [n for n in counts if n not in study.locking["complete"]]
+    if failed:
+        axis.text(
+            0.98,
+            0.04,
+            f"complete, {', '.join(map(str, failed))} axial modes: the unit's solver failed",
+            transform=axis.transAxes,
+            ha="right",
+            fontsize=9,
         )
     axis.set_xlabel("axial modes")
     axis.set_ylabel("|peak / reference peak − 1|")
@@ -1019,10 +1032,22 @@ def _reading(study: Study) -> list[str]:
         "`kaza_kvaternik` through both, `laskin` through the quasi-steady stretch, "
         "`banerjee` through the inertia-load stress. In the planar spin-up `kane`, "
         "`vigneron`, `laskin` and `banerjee` are the same linear equations to within the "
-        "tabulated digits; their peak is a little too large "
+        "tabulated digits; their peak is a little off "
         f"({changes('kane', fast)} for `kane`), the error of a model truncated at second "
-        "order in the deflection, and it grows with the deflection."
+        "order in the deflection"
     )
+    ratios = [
+        peak_change(c, "kane") / 100 / (reference_peak(c) / CASES_BY_KEY[c].beam_properties.L) ** 2
+        for c in fast
+        if "kane" in study.measures[c]
+    ]
+    if ratios and min(ratios) > 0:
+        lines[-1] += (
+            f": it grows like the square of the relative deflection (relative peak error / "
+            f"(peak/L)² = {min(ratios):.2g} to {max(ratios):.2g} over these cases)."
+        )
+    else:
+        lines[-1] += "."
     if "kane_1" in study.settings.cases:
         spread = [abs(peak_change("kane_1", k)) for k in _formulations().KEYS]
         lines.append(
@@ -1078,16 +1103,19 @@ def _reading(study: Study) -> list[str]:
                 )
         lines.append(
             "**Where Laskin and Banerjee depart: the free hub.** Their stiffening potentials "
-            "take the hub motion as given and act on the beam only; the hub never feels the "
-            "reaction. With a prescribed hub that does not matter. With a free hub (τ = 0 "
-            "after T_s, so energy and angular momentum must stay constant) the beam and the "
-            "hub exchange motion, and these models get the exchange wrong: residual vibration "
-            f"amplitude after T_s against the reference's {_number(reference_residual, 3)} m: "
+            "take the hub rate as given and act on the beam only: they depend on ω, but the "
+            "hub equation gets no reaction from them. With a prescribed hub that does not "
+            "matter. With a free hub the beam and the hub exchange motion during the spin-up "
+            "and these models get the exchange wrong. Residual vibration amplitude after T_s "
+            f"against the reference's {_number(reference_residual, 3)} m, and the largest "
+            "relative drift of energy and angular momentum after T_s (τ = 0: both must stay): "
             + "; ".join(parts)
-            + ". Angular momentum is kept (the hub equation is exact), energy is not, and the "
-            "residual vibration is too small. This is Sharf's objection to Banerjee & "
-            "Dickens (§4.3): the stress that stiffens must be the complete stress, including "
-            "that of the interbody (here hub) forces, not only that of the inertia loading."
+            + ". Once the torque is off the spin hardly changes, so energy and angular "
+            "momentum stay constant to round-off in every model; the damage is done during "
+            "the spin-up, and it shows as a residual vibration far too small. This is "
+            "Sharf's objection to Banerjee & Dickens (§4.3): the stress that stiffens must "
+            "be the complete stress, including that of the interbody (here hub) forces, not "
+            "only that of the inertia loading."
         )
         conventional = measures.get("conventional")
         if conventional is not None:
@@ -1133,8 +1161,10 @@ def _reading(study: Study) -> list[str]:
                 if missing
                 else ""
             )
-            + ". With one axial mode both bases are the same shape and give the same answer."
+            + "."
         )
+        if 1 in rod and 1 in complete:
+            lines[-1] += " With one axial mode both bases are the same shape, sin(πξ/2)."
     if study.mode_runs:
         largest = {k: max(v) for k, v in study.mode_runs.items()}
         errors = ", ".join(
