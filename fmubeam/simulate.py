@@ -24,9 +24,59 @@ from typing import Literal
 
 import fmpy
 import numpy as np
-from fmpy.fmi2 import FMU2Model, FMU2Slave
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Model,
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 
 FmiType = Literal["CoSimulation", "ModelExchange"]
+STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+class UnitCallError(FMICallException):
+    """A call into the unit failed; the message adds what the unit logged about it."""
+
+    def __init__(self, error: FMICallException, reasons: Sequence[str]) -> None:
+        super().__init__(error.function, error.status)
+        if reasons:
+            self.args = (f"{self.args[0]} The unit says: {' | '.join(reasons)}",)
+        self.reasons = list(reasons)
+
+
+class UnitLog:
+    """FMI callbacks whose logger prints each message as FMPy does and keeps the last ones,
+    so that a failed call can be reported with the unit's own reason."""
+
+    def __init__(self, keep: int = 20) -> None:
+        self.keep = keep
+        self.messages: list[tuple[int, str]] = []
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        try:  # formats the printf-style message before it reaches Python, as FMPy does
+            from ctypes import byref
+
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(self.callbacks))
+        except Exception:  # pragma: no cover - FMPy without its logging helper
+            pass
+
+    def _log(self, environment, instance_name, status, category, message) -> None:
+        text = message.decode("utf-8", errors="replace")
+        label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else str(status)
+        print(f"[{label}] {text}")
+        self.messages = [*self.messages[-(self.keep - 1) :], (status, text)]
+
+    def failures(self) -> list[str]:
+        """The discard, error and fatal messages kept, each once."""
+        return list(dict.fromkeys(text for status, text in self.messages if status >= 2))
 
 
 class UnitRunner:
@@ -76,7 +126,8 @@ class UnitRunner:
                 modelIdentifier=interface.modelIdentifier,
                 instanceName=instance_name,
             )
-            self.instance.instantiate()
+            self.log = UnitLog()
+            self.instance.instantiate(callbacks=self.log.callbacks)
         except BaseException:
             self._remove_directory()
             raise
@@ -102,25 +153,33 @@ class UnitRunner:
         ``start_values`` may set states, inputs and parameters (including solver.*);
         ``input`` is an fmpy input signal table (structured array with ``time`` first);
         ``output`` lists the variables to record (default: all outputs).
+
+        Arguments the unit cannot use raise ValueError, KeyError or TypeError before it is
+        called; a call the unit refuses raises :class:`UnitCallError` with the unit's reason.
+        The instance stays usable: the next run resets it.
         """
         self._check_run(start_values, start_time, stop_time, output_interval, output)
         if self._runs > 0:
             self.instance.reset()
         self._runs += 1
-        return fmpy.simulate_fmu(
-            str(self.unzip_dir),
-            validate=False,
-            start_time=start_time,
-            stop_time=stop_time,
-            output_interval=output_interval,
-            relative_tolerance=relative_tolerance,
-            fmi_type=self.fmi_type,
-            start_values=dict(start_values or {}),
-            input=input,
-            output=list(output) if output is not None else None,
-            model_description=self.model_description,
-            fmu_instance=self.instance,
-        )
+        self.log.messages = []
+        try:
+            return fmpy.simulate_fmu(
+                str(self.unzip_dir),
+                validate=False,
+                start_time=start_time,
+                stop_time=stop_time,
+                output_interval=output_interval,
+                relative_tolerance=relative_tolerance,
+                fmi_type=self.fmi_type,
+                start_values=dict(start_values or {}),
+                input=input,
+                output=list(output) if output is not None else None,
+                model_description=self.model_description,
+                fmu_instance=self.instance,
+            )
+        except FMICallException as error:
+            raise UnitCallError(error, self.log.failures()) from error
 
     def _check_run(
         self,

@@ -25,6 +25,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 import fmubeam.fmu.build as build
@@ -35,7 +36,7 @@ from fmubeam.hub import HubMotion
 from fmubeam.modes import Modes
 from fmubeam.pysim import simulate_model
 from fmubeam.scene import SceneError, build_scene_units, load_scene, parse_scene
-from fmubeam.simulate import simulate
+from fmubeam.simulate import UnitCallError, UnitRunner, simulate
 from tests.test_fmu_units import Unit, expect_error, oscillator_model, stiff_model
 
 HELPERS = Path(__file__).parent / "robustness_helpers"
@@ -418,6 +419,22 @@ def test_simulate_refuses_bad_arguments(
 ) -> None:
     with pytest.raises(error, match=words):
         simulate(oscillator_fmu, **{"stop_time": 1.0, **options})
+
+
+@pytest.mark.parametrize(
+    ("start_values", "words"),
+    [({"beam.L": -1.0}, "outside its declared range"), ({"beam.L": 0.0}, "not finite")],
+)
+def test_a_run_the_unit_refuses_names_the_reason_and_the_runner_stays_usable(
+    beam_fmu: Path, start_values: dict, words: str
+) -> None:
+    fresh = simulate(beam_fmu, stop_time=0.5, output_interval=0.1)
+    with UnitRunner(beam_fmu) as runner:
+        with pytest.raises(UnitCallError, match=words) as caught:
+            runner.simulate(start_values=start_values, stop_time=0.5, output_interval=0.1)
+        assert isinstance(caught.value, FMICallException)  # what callers caught before
+        again = runner.simulate(stop_time=0.5, output_interval=0.1)
+    np.testing.assert_array_equal(again, fresh)
 
 
 def test_simulate_missing_unit(tmp_path: Path) -> None:
