@@ -561,9 +561,10 @@ def _read_signal(check: _Checker, value: object, key: str) -> Signal:
         times, values = value.get("time", _MISSING), value.get("value", _MISSING)
         for part, column in (("time", times), ("value", values)):
             if not (isinstance(column, list) and len(column) >= 1) or not all(
-                isinstance(c, int | float) and not isinstance(c, bool) for c in column
+                isinstance(c, int | float) and not isinstance(c, bool) and math.isfinite(c)
+                for c in column
             ):
-                raise check.fail(f"{key}.{part}", column, "a list of numbers")
+                raise check.fail(f"{key}.{part}", column, "a list of finite numbers")
         if len(times) != len(values) or np.any(np.diff(times) <= 0):
             raise check.fail(
                 f"{key}.time", times, "increasing times, as many as the values in 'value'"

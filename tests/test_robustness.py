@@ -162,18 +162,19 @@ SCENE_ROWS = [
         BASE_SCENE + '[simulation]\nparameters = { "beam.EI" = -inf }',
         "a finite number",
     ),
-    pytest.param(
+    (
         "NaN in a table signal",
         BASE_SCENE.replace('"spinup"', '"input"')
         + '[simulation.inputs]\n"hub.omega" = { kind = "table", time = [0.0, nan], '
         "value = [0.0, 1.0] }",
-        "a list of numbers",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="scene.py accepts NaN/inf in a table signal (the unit refuses the input "
-            "at run time); fix: require math.isfinite(c) for each entry in _read_signal",
-        ),
-        id="NaN in a table signal",
+        "a list of finite numbers",
+    ),
+    (
+        "infinite value in a table signal",
+        BASE_SCENE.replace('"spinup"', '"input"')
+        + '[simulation.inputs]\n"hub.omega" = { kind = "table", time = [0.0, 1.0], '
+        "value = [0.0, inf] }",
+        "a list of finite numbers",
     ),
     # absurd sizes
     ("10 000 in-plane modes", BASE_SCENE + "[modes]\ninplane = 10000", "modes.inplane = 10000"),
@@ -185,7 +186,7 @@ SCENE_ROWS = [
 @pytest.mark.parametrize(
     ("case", "text", "words"),
     SCENE_ROWS,
-    ids=[r[0] if isinstance(r, tuple) else r.id for r in SCENE_ROWS],
+    ids=[r[0] for r in SCENE_ROWS],
 )
 def test_bad_scene_is_refused_with_its_key(case: str, text: str, words: str) -> None:
     with pytest.raises(SceneError) as caught:
