@@ -64,6 +64,8 @@ from .hub import KINDS, HubMotion, kane_spinup
 from .model import Model
 from .modes import AXIAL_BASES, MAX_MODES, Modes
 
+INT32_MAX = 2**31 - 1  # solver.substeps and solver.max_steps are FMI Integers (C int)
+
 SOLVER_METHODS = {"rk4": 0, "dopri5": 1, "radau": 2}
 SIGNAL_KINDS = ("spinup", "sine", "table")
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -521,13 +523,16 @@ def _read_solver(check: _Checker, data: dict) -> dict[str, float]:
         ]
     for key in ("rtol", "atol", "step"):
         if key in table:
-            value = check.number(table, f"solver.{key}", _MISSING, minimum=0.0)
+            # tolerances must be > 0 (the unit refuses 0); step = 0 means no limit
+            value = check.number(
+                table, f"solver.{key}", _MISSING, minimum=0.0, positive=key != "step"
+            )
             if key == "rtol" and value > 1:
-                raise check.fail("solver.rtol", value, "a number in [0, 1]")
+                raise check.fail("solver.rtol", value, "a number in (0, 1]")
             solver[f"solver.{key}"] = value
     for key in ("substeps", "max_steps"):
         if key in table:
-            solver[f"solver.{key}"] = check.integer(table, f"solver.{key}", 1, 1, None)
+            solver[f"solver.{key}"] = check.integer(table, f"solver.{key}", 1, 1, INT32_MAX)
     return solver
 
 

@@ -35,7 +35,7 @@ from fmubeam.fmu import CacheNotWritableError, FmuBuildError, build_fmu, fmi_hea
 from fmubeam.hub import HubMotion
 from fmubeam.modes import Modes
 from fmubeam.pysim import simulate_model
-from fmubeam.scene import SceneError, build_scene_units, load_scene, parse_scene
+from fmubeam.scene import SceneError, load_scene, parse_scene
 from fmubeam.simulate import UnitCallError, UnitRunner, simulate
 from tests.test_fmu_units import Unit, expect_error, oscillator_model, stiff_model
 
@@ -148,6 +148,9 @@ SCENE_ROWS = [
     ("zero stop time", BASE_SCENE + "[simulation]\nstop_time = 0.0", "stop_time = 0.0"),
     ("no bending mode", BASE_SCENE + "[modes]\ninplane = 0", "at least one bending mode"),
     ("zero substeps", BASE_SCENE + "[solver]\nsubsteps = 0", "solver.substeps = 0"),
+    ("zero rtol", BASE_SCENE + "[solver]\nrtol = 0.0", "solver.rtol = 0.0"),
+    ("zero atol", BASE_SCENE + "[solver]\natol = 0.0", "solver.atol = 0.0"),
+    ("rtol above 1", BASE_SCENE + "[solver]\nrtol = 2.0", "a number in (0, 1]"),
     ("negative modes", BASE_SCENE + "[modes]\naxial = -1", "modes.axial = -1"),
     # NaN and infinite values (TOML has nan and inf literals)
     ("NaN Omega_s", BASE_SCENE + "Omega_s = nan", "a finite number"),
@@ -179,6 +182,11 @@ SCENE_ROWS = [
     # absurd sizes
     ("10 000 in-plane modes", BASE_SCENE + "[modes]\ninplane = 10000", "modes.inplane = 10000"),
     ("10 000 axial modes", BASE_SCENE + "[modes]\naxial = 10000", "modes.axial = 10000"),
+    (
+        "max_steps beyond a C int",
+        BASE_SCENE + "[solver]\nmax_steps = 1000000000000",
+        "<= 2147483647",
+    ),
     ("a formulation twice", BASE_SCENE.replace('"kane"', '["kane", "kane"]'), "each name once"),
 ]
 
@@ -209,19 +217,6 @@ def test_unreadable_scene_file(tmp_path: Path, content, words: str) -> None:
         path.write_bytes(content)
     with pytest.raises(SceneError, match=words):
         load_scene(path)
-
-
-@pytest.mark.parametrize(
-    ("solver", "words"),
-    [("rtol = 0.0", r"solver\.rtol must be > 0"), ("max_steps = 1000000000000", "at most")],
-)
-def test_scene_solver_values_the_unit_cannot_hold_fail_before_compiling(
-    tmp_path: Path, solver: str, words: str
-) -> None:
-    scene = parse_scene(tomllib.loads(BASE_SCENE + "[modes]\ninplane = 1\n[solver]\n" + solver))
-    with pytest.raises(ValueError, match=words):
-        build_scene_units(scene, tmp_path / "out", cache_dir=tmp_path / "cache")
-    assert not list(tmp_path.rglob("*.fmu"))
 
 
 # -- command line -----------------------------------------------------------------------
