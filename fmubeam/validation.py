@@ -675,7 +675,9 @@ def _assemble(
     build_seconds: dict[tuple, float] = {}
     run_seconds = 0.0
     for result in results:
-        unit = (result.formulation, result.modes, result.request.case, result.request.free_hub)
+        # the spin-up cases share a unit; modes "auto" and the basis it picks are one unit
+        modes = replace(result.modes, axial_basis=result.axial_basis or "rod")
+        unit = (result.formulation, modes, result.request.free_hub)
         build_seconds[unit] = result.build_seconds
         run_seconds += result.run_seconds
         case_key = result.request.case
