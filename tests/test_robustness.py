@@ -680,11 +680,20 @@ def test_damaged_serialized_state_is_refused(oscillator_fmu: Path) -> None:
 
 
 def test_live_state_of_another_unit_is_refused(oscillator_fmu: Path, stiff_fmu: Path) -> None:
+    """Set, or reused as memory by fmi2DeSerializeFMUstate (regression: it was overwritten
+    without a check, a heap overflow when the other unit's state is smaller)."""
     other, _ = Unit(stiff_fmu).started()
     foreign = other.getFMUState()
     unit = Unit(oscillator_fmu)
     fmu, messages = unit.started()
     expect_error(lambda: fmu.setFMUState(foreign), messages, "another unit")
+    fmu.reset()
+    own = fmu.getFMUState()
+    data = fmu.serializeFMUState(own)
+    expect_error(lambda: fmu.deSerializeFMUstate(data, state=foreign), messages, "cannot overwrite")
+    fmu.reset()
+    assert fmu.deSerializeFMUstate(data, state=own).value == own.value  # its own: reused
+    fmu.freeFMUState(own)
     fmu.freeInstance()
     other.freeFMUState(foreign)
     other.freeInstance()

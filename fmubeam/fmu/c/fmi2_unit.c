@@ -1052,6 +1052,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serialized[],
     const char *problem = saved_state_problem(inst, &candidate);
     if (problem) return fail(inst, "fmi2DeSerializeFMUstate", "%s", problem);
     SavedState *saved = (SavedState *)*FMUstate;
+    /* memory to reuse must be a state of this unit: anything else may be smaller */
+    if (saved && saved_state_problem(inst, saved)) {
+        return fail(inst, "fmi2DeSerializeFMUstate", "cannot overwrite *FMUstate: %s",
+                    saved_state_problem(inst, saved));
+    }
     if (!saved) {
         saved = (SavedState *)inst->functions.allocateMemory(1, sizeof(SavedState));
         if (!saved) return fail(inst, "fmi2DeSerializeFMUstate", "out of memory");
