@@ -98,7 +98,7 @@ def compare(key: str, inplane: int, solver: str, setting: float, repeats: int) -
                 "model_s": model_s,
                 "unit_build_s": unit_s,
                 "so_kB": path.stat().st_size / 1024,
-                "run_s": run.seconds if run.ok else float("inf"),
+                "run_s": run.cpu_seconds if run.ok else float("inf"),
                 "status": run.status,
                 "solver": f"{solver} {setting:g}",
             }
@@ -158,7 +158,8 @@ def main() -> None:
     text = (
         "# Pruned against unpruned units\n\n"
         f"Kane's spin-up, Ω_s = {OMEGA_S:g} rad/s, {STOP_TIME:g} s, 0.01 s communication step. "
-        "run_s: C integration time (minimum of repeats); unit_build_s: C generation + gcc -O2 "
+        "run_s: C integration CPU time (minimum of repeats); unit_build_s: wall time of C "
+        "generation + gcc -O2 "
         "in an empty cache; speedup and build_ratio: unpruned over pruned.\n\n"
         + write_markdown_table(rows, columns, formats)
     )

@@ -681,7 +681,7 @@ def main() -> None:
     else:
         rows = collect_units(parts)
         write_csv(rows, RESULTS_DIR / f"work_precision{suffix}.csv")
-    peers = read_csv(peers_path)
+    peers = read_csv(peers_path) if peers_path.exists() else []
 
     for omega in CASES:
         for error_key, name in (("error_ref", "reference"), ("error_solver", "integration")):
