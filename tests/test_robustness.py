@@ -756,14 +756,14 @@ def test_random_call_sequences_never_crash(extracted: dict[str, Path], unit, fmi
 
 MEMORY_LOOP = textwrap.dedent(
     """
-    import sys, fmpy
+    import os, sys, fmpy
     from fmpy.fmi2 import FMU2Slave
     directory, rounds = sys.argv[1], int(sys.argv[2])
     description = fmpy.read_model_description(directory)
     fmu = FMU2Slave(guid=description.guid, unzipDirectory=directory,
                     modelIdentifier=description.coSimulation.modelIdentifier,
                     instanceName="memory")
-    page = 4096
+    page = os.sysconf("SC_PAGE_SIZE")
     def resident_bytes():
         with open("/proc/self/statm") as statm:
             return int(statm.read().split()[1]) * page
@@ -782,25 +782,35 @@ MEMORY_LOOP = textwrap.dedent(
         fmu.getReal(list(range(5)))
         fmu.terminate()
         fmu.fmi2FreeInstance(fmu.component)  # FMPy's freeInstance also unloads the library
-    for _ in range(50):
+    for _ in range(50):  # warm-up: caches, allocator arenas
         one_round()
-    before = resident_bytes()
-    for _ in range(rounds):
-        one_round()
-    print(before, resident_bytes())
+    sizes = [resident_bytes()]
+    for _ in range(2):
+        for _ in range(rounds // 2):
+            one_round()
+        sizes.append(resident_bytes())
+    print(*sizes)
     """
 )
-RSS_GROWTH_BOUND = 1024 * 1024  # bytes over 1000 rounds: a leak of 1 kB per round fails
+# A leak grows both halves of the run alike; the allocator may grow once by an arena.
+# Not freeing the instance (about 5 kB) grows each half by 2.4 MB; a leak of a few hundred
+# bytes a round can hide in the allocator's slack, which is what the valgrind run is for.
+RSS_GROWTH_BOUND = 64 * 1024  # per 500 rounds
 
 
 def test_thousand_instances_in_one_process_keep_memory_flat(extracted: dict[str, Path]) -> None:
+    """Instantiate, run, save and restore state, free: 1000 times in one process."""
     completed = subprocess.run(
         [sys.executable, "-c", MEMORY_LOOP, str(extracted["beam"]), "1000"],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert completed.returncode == 0, completed.stderr
-    before, after = map(int, completed.stdout.split())
-    assert after - before < RSS_GROWTH_BOUND, f"RSS grew by {(after - before) / 1024:.0f} kB"
+    start, middle, end = map(int, completed.stdout.split())
+    growth = min(middle - start, end - middle)
+    assert growth < RSS_GROWTH_BOUND, (
+        f"resident memory grew by {(middle - start) / 1024:.0f} kB and then "
+        f"{(end - middle) / 1024:.0f} kB over two blocks of 500 rounds"
+    )
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
