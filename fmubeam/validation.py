@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fmubeam.beam import BeamProperties, preset
+from fmubeam.published import ROTATING_FLAPWISE_FIRST
 
 if TYPE_CHECKING:
     from fmubeam.hub import HubMotion
@@ -451,7 +452,7 @@ def frequency_check(settings: StudySettings) -> FrequencyCheck:
     from fmubeam.modes import Modes
     from fmubeam.reference import natural_frequencies as reference_frequencies
 
-    published = _published_flapwise()
+    published = ROTATING_FLAPWISE_FIRST
     beam = preset("kane1987")
     scale = math.sqrt(beam.rhoA * beam.L**4 / beam.EI)
     started = time.perf_counter()
@@ -486,26 +487,6 @@ def frequency_check(settings: StudySettings) -> FrequencyCheck:
         reference,
         time.perf_counter() - started,
     )
-
-
-def _published_flapwise() -> dict[int, float]:
-    """Wright et al. (1982) / Hodges & Rutkowski (1981): first flapwise ω·√(ρA L⁴/EI) of a
-    uniform rotating cantilever (R = 0) against λ = Ω·√(ρA L⁴/EI)."""
-    return {
-        0: 3.5160,
-        1: 3.6816,
-        2: 4.1373,
-        3: 4.7973,
-        4: 5.5850,
-        5: 6.4495,
-        6: 7.3604,
-        7: 8.2996,
-        8: 9.2568,
-        9: 10.2257,
-        10: 11.2023,
-        11: 12.1843,
-        12: 13.1702,
-    }
 
 
 # --- the study ---------------------------------------------------------------------------

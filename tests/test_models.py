@@ -15,9 +15,8 @@ from fmubeam.assembly import build_model
 from fmubeam.beam import BeamProperties, preset
 from fmubeam.hub import HubMotion
 from fmubeam.modes import Modes
+from fmubeam.published import CLAMPED_FREE_BETA_L, ROTATING_FLAPWISE_FIRST
 from fmubeam.pysim import simulate_model
-
-from .published import CLAMPED_FREE_BETA_L, ROTATING_FLAPWISE_FIRST
 
 KANE = preset("kane1987")
 SPIN_SCALE = math.sqrt(KANE.rhoA * KANE.L**4 / KANE.EI)  # λ = Ω · SPIN_SCALE

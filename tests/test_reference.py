@@ -12,6 +12,7 @@ import scipy.linalg
 
 from fmubeam.beam import BeamProperties, preset
 from fmubeam.hub import HubMotion, kane_spinup
+from fmubeam.published import CLAMPED_FREE_BETA_L, ROTATING_FLAPWISE_FIRST
 from fmubeam.reference import (
     GeneralizedAlpha,
     converged_reference,
@@ -21,8 +22,6 @@ from fmubeam.reference import (
     steady_spin_state,
 )
 from fmubeam.reference.element import build_mesh, internal_force_and_tangent, strain_energy
-
-from .published import CLAMPED_FREE_BETA_L, ROTATING_FLAPWISE_FIRST
 
 KANE = preset("kane1987")
 BETA_L = np.array(CLAMPED_FREE_BETA_L)

@@ -840,48 +840,40 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     return fmi2OK;
 }
 
+/* The unit has no Boolean or String variables: every value reference is unknown. */
+static fmi2Status no_variables_of_type(Instance *inst, const char *function, const char *type,
+                                       const fmi2ValueReference vr[], size_t nvr) {
+    if (nvr == 0) return fmi2OK;
+    return fail(inst, function, "unknown value reference %u (the unit has no %s variables)",
+                vr ? (unsigned)vr[0] : 0u, type);
+}
+
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
     BEGIN("fmi2GetBoolean", MASK_fmi2GetReal);
     (void)value;
-    if (nvr > 0) {
-        return fail(inst, "fmi2GetBoolean", "unknown value reference %u (the unit has no "
-                    "Boolean variables)", vr ? (unsigned)vr[0] : 0u);
-    }
-    return fmi2OK;
+    return no_variables_of_type(inst, "fmi2GetBoolean", "Boolean", vr, nvr);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
     BEGIN("fmi2SetBoolean", MASK_fmi2SetInteger);
     (void)value;
-    if (nvr > 0) {
-        return fail(inst, "fmi2SetBoolean", "unknown value reference %u (the unit has no "
-                    "Boolean variables)", vr ? (unsigned)vr[0] : 0u);
-    }
-    return fmi2OK;
+    return no_variables_of_type(inst, "fmi2SetBoolean", "Boolean", vr, nvr);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
     BEGIN("fmi2GetString", MASK_fmi2GetReal);
     (void)value;
-    if (nvr > 0) {
-        return fail(inst, "fmi2GetString", "unknown value reference %u (the unit has no "
-                    "String variables)", vr ? (unsigned)vr[0] : 0u);
-    }
-    return fmi2OK;
+    return no_variables_of_type(inst, "fmi2GetString", "String", vr, nvr);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     BEGIN("fmi2SetString", MASK_fmi2SetInteger);
     (void)value;
-    if (nvr > 0) {
-        return fail(inst, "fmi2SetString", "unknown value reference %u (the unit has no "
-                    "String variables)", vr ? (unsigned)vr[0] : 0u);
-    }
-    return fmi2OK;
+    return no_variables_of_type(inst, "fmi2SetString", "String", vr, nvr);
 }
 
 /* ---------------------------------------------------------------------------------------

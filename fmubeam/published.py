@@ -1,4 +1,4 @@
-"""Published numbers the models are checked against (not computed by fmubeam)."""
+"""Published numbers fmubeam is checked against (from the literature, not from the code)."""
 
 # Non-rotating clamped-free Euler-Bernoulli beam: β_n L.
 CLAMPED_FREE_BETA_L = (1.8751, 4.6941, 7.8548)
