@@ -379,7 +379,7 @@ def plot_case(
         axis.set_xlabel(f"C integration CPU time of {stop_time:g} s (s)")
         axis.grid(True, which="both", alpha=0.3)
     top = 2.0
-    axes[0][0].set_ylim(1e-8 if error_key == "error_solver" else 1e-5, top)
+    axes[0][0].set_ylim(1e-11 if error_key == "error_solver" else 1e-5, top)
     off_scale = sorted({r["formulation"] for r in case_rows if r[error_key] > top})
     if off_scale:
         axes[0][0].text(
