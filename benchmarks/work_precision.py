@@ -63,6 +63,7 @@ from fmubeam.reference import simulate_reference
 from fmubeam.simulate import UnitRunner
 
 CASES = (4.0, 10.0)
+COMMUNICATION_STEP = 0.01
 BUDGETS = (1e-2, 1e-3, 1e-4)
 RECOMMENDATIONS_MODULE = Path(__file__).resolve().parents[1] / "fmubeam" / "recommendations.py"
 
@@ -440,6 +441,8 @@ def recommendation_entry(row: dict | None, floor: float) -> dict:
     if row is None:
         return {"reachable": False, "error_floor": floor}
     settings = solver_start_values(row["solver"], row["setting"])
+    if row["solver"] == "RK4":  # as a largest step, so it holds for any communication step
+        settings["solver.step"] = COMMUNICATION_STEP / int(row["setting"])
     return {
         "reachable": True,
         "formulation": row["formulation"],

@@ -19,7 +19,7 @@ RECOMMENDATIONS = {
             "solver": {
                 "solver.method": 0,
                 "solver.substeps": 1,
-                "solver.step": 0.0,
+                "solver.step": 0.01,
             },
             "solver_name": "RK4",
             "max_error_m": 0.0016194256358226244,
@@ -46,7 +46,7 @@ RECOMMENDATIONS = {
             "solver": {
                 "solver.method": 0,
                 "solver.substeps": 1,
-                "solver.step": 0.0,
+                "solver.step": 0.01,
             },
             "solver_name": "RK4",
             "max_error_m": 0.0007667746808938392,
@@ -63,7 +63,7 @@ RECOMMENDATIONS = {
             "solver": {
                 "solver.method": 0,
                 "solver.substeps": 1,
-                "solver.step": 0.0,
+                "solver.step": 0.01,
             },
             "solver_name": "RK4",
             "max_error_m": 0.0007667746808938392,
@@ -86,7 +86,7 @@ RECOMMENDATIONS = {
             "solver": {
                 "solver.method": 0,
                 "solver.substeps": 1,
-                "solver.step": 0.0,
+                "solver.step": 0.01,
             },
             "solver_name": "RK4",
             "max_error_m": 0.0016194256358226244,
