@@ -1,0 +1,85 @@
+"""Beam units of every formulation and hub motion: valid FMI 2.0, run as CS and ME, and
+equal to the Python (IDAS) path on Kane's case."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from fmubeam import formulations
+from fmubeam.assembly import build_model
+from fmubeam.fmu import build_fmu
+from fmubeam.hub import KINDS, HubMotion
+from fmubeam.modes import Modes
+from fmubeam.pysim import simulate_model
+
+DOPRI5, RADAU5 = 1, 2
+
+
+def hub_for(kind: str) -> HubMotion:
+    return HubMotion(kind=kind, J=40.0) if kind == "free" else HubMotion(kind=kind)
+
+
+def inputs_for(kind: str) -> np.ndarray | None:
+    """A gentle input signal for the hub kinds that take one."""
+    times = np.linspace(0.0, 1.0, 11)
+    if kind == "input":
+        names, values = ["hub.omega", "hub.alpha"], [0.5 * times, 0.5 + 0 * times]
+    elif kind == "input3d":
+        names = ["hub.omega[3]", "hub.alpha[3]", "hub.accel[2]"]
+        values = [0.5 * times, 0.5 + 0 * times, 0.1 + 0 * times]
+    elif kind == "free":
+        names, values = ["hub.torque"], [10.0 + 0 * times]
+    else:
+        return None
+    signal = np.zeros(times.size, dtype=[("time", float)] + [(n, float) for n in names])
+    signal["time"] = times
+    for name, value in zip(names, values, strict=True):
+        signal[name] = value
+    return signal
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("key", formulations.KEYS)
+def test_every_formulation_and_hub_motion_is_a_valid_unit(
+    key: str, kind: str, fmu_cache_dir: Path
+) -> None:
+    modes = Modes(inplane=2, outofplane=1 if kind == "input3d" else 0, axial=1)
+    fmu = build_fmu(build_model(key, hub=hub_for(kind), modes=modes), cache_dir=fmu_cache_dir)
+    assert validate_fmu(str(fmu)) == []
+    # FMPy's own ME solver resolves the axial ringing (~760 rad/s): a shorter run there
+    for fmi_type, stop_time in (("CoSimulation", 1.0), ("ModelExchange", 0.05)):
+        result = fmpy.simulate_fmu(
+            str(fmu),
+            fmi_type=fmi_type,
+            stop_time=stop_time,
+            output_interval=stop_time / 10,
+            input=inputs_for(kind),
+            start_values={"solver.method": RADAU5},
+        )
+        assert len(result) == 11
+        for name in result.dtype.names:
+            assert np.all(np.isfinite(result[name])), (fmi_type, name)
+
+
+@pytest.mark.parametrize("key", formulations.KEYS)
+def test_unit_matches_the_python_path_on_kanes_case(key: str, fmu_cache_dir: Path) -> None:
+    axial = 2 if formulations.get(key).axial_strain in ("moderate", "green") else 1
+    model = build_model(key, hub=HubMotion(Omega_s=4.0), modes=Modes(inplane=3, axial=axial))
+    fmu = build_fmu(model, cache_dir=fmu_cache_dir)
+    method = RADAU5 if formulations.get(key).has_axial_field else DOPRI5
+    unit = fmpy.simulate_fmu(
+        str(fmu),
+        stop_time=9.0,
+        output_interval=0.05,
+        output=["tip.v", "hub.torque"],
+        start_values={"solver.method": method, "solver.rtol": 1e-12, "solver.atol": 1e-12},
+    )
+    oracle = simulate_model(model, stop_time=9.0, output_interval=0.05, rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(unit["tip.v"] - oracle["tip.v"])) < 1e-8
+    torque_scale = np.max(np.abs(oracle["hub.torque"]))
+    assert np.max(np.abs(unit["hub.torque"] - oracle["hub.torque"])) < 1e-7 * torque_scale
