@@ -104,7 +104,8 @@ static double now(void) {
 
 int main(int argc, char **argv) {
     long calls = argc > 1 ? atol(argv[1]) : 100000;
-    casadi_real x[NX] = {0}, u[NU + 1] = {0}, p[NP] = {PARAMS}, xdot[NX], t = 1.0;
+    casadi_real x[NX], u[NU + 1] = {0}, p[NP] = {PARAMS}, xdot[NX], t = 1.0;
+    for (int i = 0; i < NX; i++) x[i] = 1e-3 / (1 + i); /* a deflected beam, not all zeros */
     const casadi_real *arg[G(ODE, _SZ_ARG)] = {&t, x, u, p};
     casadi_real *res[G(ODE, _SZ_RES)] = {xdot};
     casadi_int iw[G(ODE, _SZ_IW) + 1];
@@ -113,6 +114,7 @@ int main(int argc, char **argv) {
     for (long i = 0; i < calls; i++) {
         t = 1.0 + 1e-9 * i;
         G(ODE, )(arg, res, iw, w, 0);
+        x[0] += 1e-12 * xdot[0]; /* keep the calls dependent, so none is optimised away */
     }
     printf("%.9e\n", (now() - start) / calls + 0.0 * xdot[0]);
     return 0;
