@@ -133,6 +133,44 @@ def _build_arguments(parser: argparse.ArgumentParser) -> None:
         "-o", "--output", metavar="DIR", help="folder for the units (default: out/<scene name>)"
     )
     _formulations_argument(parser)
+    parser.add_argument(
+        "--error-budget",
+        type=float,
+        metavar="METRES",
+        help="build only the cheapest formulation, modes and solver measured to keep the "
+        "in-plane tip-deflection error within this budget (see benchmarks/README.md)",
+    )
+    parser.add_argument(
+        "--case",
+        default="kane_spinup",
+        help="the measured case the error budget refers to (default: kane_spinup)",
+    )
+
+
+def _within_budget(scene, error_budget: float, case: str):
+    """The scene reduced to the unit ``recommend`` picks for the budget."""
+    from dataclasses import replace
+
+    from .assembly import available_outputs
+    from .modes import Modes
+    from .recommend import recommend
+
+    choice = recommend(error_budget, case=case)
+    key, modes = choice["formulation"], Modes(**choice["modes"])
+    outputs = scene.outputs
+    if outputs is not None:
+        outputs = tuple(o for o in outputs if o in available_outputs(key, scene.hub, modes))
+    print(
+        f"error budget {error_budget:g} m: {key}, modes {choice['modes']}, "
+        f"solver {choice['solver']} (measured error {choice['measured_error']:.2g} m)"
+    )
+    return replace(
+        scene,
+        formulations=(key,),
+        modes=modes,
+        outputs=outputs,
+        solver={**scene.solver, **choice["solver"]},
+    )
 
 
 @command("build", "build the FMI 2.0 units of a scene", _build_arguments)
@@ -140,6 +178,12 @@ def build(args: argparse.Namespace) -> int:
     from .scene import build_scene_units
 
     scene = _load(args)
+    if args.error_budget is not None:
+        try:
+            scene = _within_budget(scene, args.error_budget, args.case)
+        except ValueError as error:
+            print(f"fmubeam build: {error}", file=sys.stderr)
+            return EXIT_USAGE
     output = Path(args.output or Path("out") / scene.name)
     progress = Progress(len(scene.formulations), enabled=not _quiet(args))
     units = build_scene_units(scene, output, progress=progress)

@@ -131,3 +131,22 @@ def test_demo_rejects_an_unknown_formulation(tmp_path: Path, capsys) -> None:
     assert main(argv) == EXIT_USAGE
     assert "kain" in capsys.readouterr().err
     assert not (tmp_path / "demo").exists()
+
+
+def test_build_within_an_error_budget_picks_the_measured_cheapest_unit(
+    tmp_path: Path, capsys
+) -> None:
+    from fmubeam.recommend import recommend
+
+    scene = Path(__file__).parent.parent / "models" / "kane_spinup.toml"
+    choice = recommend(1e-2)
+    assert main(["-q", "build", str(scene), "--error-budget", "1e-2", "-o", str(tmp_path)]) == 0
+    built = sorted(p.name for p in tmp_path.glob("*.fmu"))
+    assert built == [f"kane_spinup_{choice['formulation']}.fmu"]
+    assert choice["formulation"] in capsys.readouterr().out
+    assert (
+        main(["-q", "build", str(scene), "--error-budget", "1e-9", "-o", str(tmp_path / "none")])
+        == EXIT_USAGE
+    )
+    assert "below the smallest" in capsys.readouterr().err
+    assert not (tmp_path / "none").exists()
