@@ -257,84 +257,35 @@ def build_model(
     quad = default_quadrature()
 
     # -- symbols ---------------------------------------------------------------------
-    par = {key: ca.SX.sym(key) for key in ("L", "rhoA", "EI", "R", "J")}
-    parameter_list: list[tuple[Variable, ca.SX]] = [
-        (Variable("beam.L", beam.L, "m", "beam length", nominal=beam.L, min=0.0), par["L"]),
-        (
-            Variable(
-                "beam.rhoA",
-                beam.rhoA,
-                "kg/m",
-                "mass per unit length at the root",
-                nominal=beam.rhoA,
-                min=0.0,
-            ),
-            par["rhoA"],
-        ),
-        (
-            Variable(
-                "beam.EI",
-                beam.EI,
-                "N.m2",
-                "in-plane bending stiffness EI_z at the root",
-                nominal=beam.EI,
-                min=0.0,
-            ),
-            par["EI"],
-        ),
-    ]
+    par: dict[str, ca.SX] = {}
+    parameter_list: list[tuple[Variable, ca.SX]] = []
+
+    def physical(key: str, name: str, value: float, unit: str, text: str, nominal: float) -> None:
+        """A physical parameter: a symbol in the equations, a runtime parameter of the unit."""
+        par[key] = ca.SX.sym(key)
+        variable = Variable(name, value, unit, text, nominal=nominal, min=0.0)
+        parameter_list.append((variable, par[key]))
+
+    physical("L", "beam.L", beam.L, "m", "beam length", beam.L)
+    physical("rhoA", "beam.rhoA", beam.rhoA, "kg/m", "mass per unit length at the root", beam.rhoA)
+    physical(
+        "EI", "beam.EI", beam.EI, "N.m2", "in-plane bending stiffness EI_z at the root", beam.EI
+    )
     if nw:
-        par["EI_w"] = ca.SX.sym("EI_w")
-        parameter_list.append(
-            (
-                Variable(
-                    "beam.EI_w",
-                    beam.EI_w,
-                    "N.m2",
-                    "out-of-plane bending stiffness EI_y at the root",
-                    nominal=beam.EI_w,
-                    min=0.0,
-                ),
-                par["EI_w"],
-            )
+        physical(
+            "EI_w",
+            "beam.EI_w",
+            beam.EI_w,
+            "N.m2",
+            "out-of-plane bending stiffness EI_y at the root",
+            beam.EI_w,
         )
-    needs_ea = spec.has_axial_field or spec.key == "laskin"
-    par["EA"] = ca.SX.sym("EA") if needs_ea else ca.SX(beam.EA)
-    if needs_ea:
-        parameter_list.append(
-            (
-                Variable(
-                    "beam.EA", beam.EA, "N", "axial stiffness at the root", nominal=beam.EA, min=0.0
-                ),
-                par["EA"],
-            )
-        )
-    parameter_list.append(
-        (
-            Variable(
-                "hub.R",
-                hub.R,
-                "m",
-                "hub radius (beam root offset)",
-                nominal=max(hub.R, 1.0),
-                min=0.0,
-            ),
-            par["R"],
-        )
-    )
-    parameter_list.append(
-        (
-            Variable(
-                "hub.J",
-                hub.J,
-                "kg.m2",
-                "hub inertia about the spin axis",
-                nominal=max(hub.J, 1.0),
-                min=0.0,
-            ),
-            par["J"],
-        )
-    )
+    if spec.has_axial_field:  # every formulation whose equations use EA has one
+        physical("EA", "beam.EA", beam.EA, "N", "axial stiffness at the root", beam.EA)
+    else:
+        par["EA"] = ca.SX(beam.EA)
+    physical("R", "hub.R", hub.R, "m", "hub radius (beam root offset)", max(hub.R, 1.0))
+    physical("J", "hub.J", hub.J, "kg.m2", "hub inertia about the spin axis", max(hub.J, 1.0))
 
     qa, qv, qw = ca.SX.sym("qa", na), ca.SX.sym("qv", nv), ca.SX.sym("qw", nw)
     qda, qdv, qdw = ca.SX.sym("qda", na), ca.SX.sym("qdv", nv), ca.SX.sym("qdw", nw)
