@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -191,16 +190,17 @@ def test_bad_input_is_rejected_with_a_clear_message() -> None:
         HubMotion(kind="free", J=0.0)
 
 
-def test_ten_mode_model_derives_quickly() -> None:
-    """Modal tensors keep the expressions small: 10 bending and 3 axial modes, both planes."""
-    import time
-
-    start = time.perf_counter()
-    model = build_model("hanagud_sarkar", modes=Modes(inplane=10, outofplane=10, axial=3))
-    elapsed = time.perf_counter() - start
-    assert elapsed < 30.0
-    instructions = ca.Function("f", [model.t, model.x, model.u, model.p], [model.xdot])
-    assert instructions.n_instructions() > 0
+def test_expression_size_grows_at_most_like_the_quartic_tensor() -> None:
+    """Modal tensors keep the equations polynomial in the number of modes: doubling the
+    bending modes of the quartic-strain model multiplies its instructions by less than
+    2⁴, the growth of its largest tensor (timings are in benchmarks/fmu_build.py)."""
+    sizes = {
+        n: build_model("hanagud_sarkar", modes=Modes(inplane=n, outofplane=n, axial=3))
+        .info["mechanics"]
+        .n_instructions()
+        for n in (5, 10)
+    }
+    assert sizes[10] < 2**4 * sizes[5]
 
 
 @pytest.mark.parametrize("key", formulations.KEYS)
