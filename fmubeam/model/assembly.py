@@ -544,7 +544,7 @@ def build_model(
             mechanics, algebraic=tuple(c for c in mechanics.coordinates if c.startswith(axial))
         )
     elif energies.points is not None and request.spec.axial_strain in EXPANDED_POINT_STRAINS:
-        mechanics = replace(mechanics, function=mechanics.function.expand())
+        mechanics = replace(mechanics, function=expanded(mechanics.function))
     return to_model(request, symbols, mechanics, wanted, folded)
 
 
@@ -567,13 +567,24 @@ def unpruned_model(
     return build_model(formulation, beam, general_hub, general_modes, outputs=None, name=name)
 
 
-# The mass-point mechanics of the DF-1 strains with their axial coordinates as states are
-# expanded from MX (loops over the points, calls) to straight-line SX code: the unit's
-# right-hand side costs 4.3 µs instead of 6.6 µs with 6 + 3 modes and 12 points, and
-# builds in seconds (benchmarks/cured_cost.py). Not with condensed axial coordinates (the
-# derivative of the expanded mechanics made the generated code take 17 s to compile) nor
-# for `exact` (with 6 functions the expansion has 46 k instructions).
-EXPANDED_POINT_STRAINS = ("moderate", "green")
+# The mass-point mechanics with their axial coordinates as states are expanded from MX
+# (loops over the points, calls) to straight-line SX code: the DF-1 unit's right-hand side
+# costs 4.3 µs instead of 6.6 µs with 6 + 3 modes and 12 points (benchmarks/cured_cost.py),
+# exact's 4 + 1 functions, 8 points, 2.0 µs instead of 3.1 µs (benchmarks/exact_cost.py).
+# Not with condensed axial coordinates (the derivative of the expanded mechanics made the
+# generated code take 17 s to compile), and not beyond EXPANSION_LIMIT instructions, where
+# gcc's time on the straight-line code grows faster than the run time falls (exact with
+# 10 + 10 functions out of and in the plane: 76 k instructions, an estimated 14 minutes
+# of compiling; as MX it builds in seconds).
+EXPANDED_POINT_STRAINS = ("moderate", "green", "exact")
+EXPANSION_LIMIT = 20_000
+
+
+def expanded(function: ca.Function) -> ca.Function:
+    """``function`` as straight-line SX code, unless that has more than
+    :data:`EXPANSION_LIMIT` instructions (then the MX function itself)."""
+    sx = function.expand()
+    return sx if sx.n_instructions() <= EXPANSION_LIMIT else function
 
 
 # -- 7. the model ------------------------------------------------------------------------
@@ -740,6 +751,8 @@ def to_model(
         Qdd = (spec.solve or qr_solve)(MechanicsAt(M, rhs, Q, Qd, evaluate))
         xdot = [Qd, Qdd]
     xdot += [omega3] if has_theta_state else []
+    if not mechanics.algebraic and mechanics.outputs.sparsity_jac("Qdd", "y").nnz() == 0:
+        Qdd = ca.MX.zeros(Qdd.sparsity())  # outputs without Q̈ (no loads): no solve for them
     y = mechanics.outputs(Q=Q, Qd=Qd, Qdd=Qdd, p=p_physical, **motion)["y"]
     mounted = hub.mount is not None
     outputs = [output_variable(n, mounted) for n in wanted if n != "hub.theta"]

@@ -60,23 +60,25 @@ from fmubeam.model.modes import axial_shapes, bending_shapes, corrected_bending_
 from fmubeam.model.points import PointField, PointKinematics, point_rule
 
 KINEMATICS = ("exact", "moderate", "green")
-MIN_POINTS = 12
+MIN_POINTS = 8
+EXTRA_POINTS = 4
 DF1_MIN_POINTS = 8
-POINTS_PER_MODE = 2
+DF1_EXTRA_POINTS = 2
 AXIAL, INPLANE, OUTOFPLANE = 0, 1, 2  # coordinate groups, in the order of q
 
 
 def points_for(bending_functions: int, kinematics: str = "exact") -> int:
-    """Points used for a number of bending functions: for ``exact`` two per function, at
-    least 12 (measured on Wu & Haug's beam spun up to 10 rad/s: with 6 and 8 functions, 12
-    or 16 points give the same tip error to three digits as 32 points); for the DF-1
+    """Points used for a number of bending functions: for ``exact`` four more than the
+    functions, at least 8 (measured on the four spin-up cases of ``benchmarks/peers.py``:
+    4, 6 and 8 functions with 8, 10 and 12 points give the same largest tip error to two
+    or three digits as with 12, 12 and 16, at 0.45–0.75 of the run cost); for the DF-1
     kinematics, whose only non-polynomial term is u' of the Green strain, two more than the
     functions, at least 8 (with 6 modes 8 points leave the largest tip error of the five
     benchmark cases at 3.40e-2 m against 3.41e-2 m with 12, and halve the run cost:
     benchmarks/cured_cost.py)."""
     if kinematics == "exact":
-        return max(MIN_POINTS, POINTS_PER_MODE * bending_functions)
-    return max(DF1_MIN_POINTS, bending_functions + 2)
+        return max(MIN_POINTS, bending_functions + EXTRA_POINTS)
+    return max(DF1_MIN_POINTS, bending_functions + DF1_EXTRA_POINTS)
 
 
 def _ratio_minus_one(x):
@@ -471,16 +473,14 @@ def axial_stiffness(kin: PointKinematics, EA, L, ea_shape: tuple[float, ...]):
     return EA / L * ca.DM((table * weights[:, None]).T @ table)
 
 
-# The strains whose strain coordinates are quasi-static unless asked otherwise. The DF-1
-# strains keep them as states: with Radau IIA the stiff axial states cost less than the
+# The strain coordinates are states unless asked otherwise (``axial_field =
+# "quasi_static"`` condenses them): with Radau IIA the stiff axial states cost less than the
 # condensation, whose right-hand side needs two evaluations of the mechanics and the
-# derivative of one (on Wu & Haug's beam at 10 rad/s, solver error <= 1e-6 m, 6 bending
-# modes, hanagud_sarkar: 0.019 s of CPU for 30 s against 0.164 s, kane's 0.010 s; the tip
-# errors the same to 2e-5 relative; benchmarks/cured_cost.py). The exact kinematics keep
-# the condensation (their states would be as stiff, and their right-hand side is dearer).
-QUASI_STATIC_BY_DEFAULT = ("exact",)
-
-
+# derivative of one. Wu & Haug's beam at 10 rad/s, solver error <= 1e-6 m
+# (benchmarks/cured_cost.py): hanagud_sarkar 6 modes 0.019 s of CPU for 30 s condensed
+# 0.164 s; exact 4 + 3 functions 0.034 s against 0.197 s, the tip error against the
+# converged reference the same to 1e-4 relative (the states keep the stretch's inertia,
+# which the condensation drops).
 @dataclass(frozen=True)
 class AxialTreatment:
     """How a model's axial field is discretised and moves.
@@ -501,9 +501,8 @@ def axial_treatment(formulation, modes) -> AxialTreatment:
 
     "auto" basis: the strain basis for the strains that can carry it (``exact``,
     ``moderate``, ``green``: no membrane locking), the rod modes otherwise. "auto" field:
-    quasi-static for ``exact`` (:data:`QUASI_STATIC_BY_DEFAULT`), states otherwise (the
-    other formulations keep the equations they always had). The geometrically exact
-    kinematics exist only with the strain basis.
+    states (the comment above). The geometrically exact kinematics exist only with the
+    strain basis.
     """
     strain = formulation.axial_strain
     if not formulation.has_axial_field:
@@ -522,9 +521,5 @@ def axial_treatment(formulation, modes) -> AxialTreatment:
             f"formulation {formulation.key!r} discretises the axial strain: axial_basis must "
             f'be "auto" or "strain", got {modes.axial_basis!r}'
         )
-    field_kind = modes.axial_field
-    if field_kind == "auto":
-        quasi_static = basis == "strain" and strain in QUASI_STATIC_BY_DEFAULT
-    else:
-        quasi_static = field_kind == "quasi_static"
+    quasi_static = modes.axial_field == "quasi_static"
     return AxialTreatment(basis, strain if basis == "strain" else None, quasi_static)
