@@ -48,10 +48,8 @@ METHOD_NAMES = {
 }
 METHOD_CODES = {name: code for code, name in METHOD_NAMES.items()}
 
-# Formulations whose strain couples u' with v'² need a complete axial basis of several
-# modes against membrane locking (with one axial mode their tip deflection is 3x too small).
-# the strain-basis axial fields of exact, hanagud_sarkar and nonlinear are condensed
-# (quasi-static, not states); 3 strain functions, as in benchmarks/accuracy.py
+# The strain-basis axial fields of exact, hanagud_sarkar and nonlinear get 3 strain
+# functions (their default: states), as in benchmarks/accuracy.py.
 AXIAL_MODES_FOR_ACCURACY = {"hanagud_sarkar": 3, "nonlinear": 3, "exact": 3}
 
 

@@ -42,7 +42,7 @@ import numpy as np
 from fmubeam.fmu import build as fmu_build
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.cost import BuildTooLargeError
-from fmubeam.model import assembly, pointwise
+from fmubeam.model import assembly, point_assembly, pointwise
 from fmubeam.model.assembly import build_model
 from fmubeam.model.beam import preset
 from fmubeam.model.condensation import QuasiStatic, quasi_static_solution
@@ -105,27 +105,28 @@ class _Levers:
 
     def __enter__(self) -> None:
         v = self.variant
-        self.saved = (assembly.EXPANDED_POINT_STRAINS, pointwise.MIN_POINTS,
-                      pointwise.DF1_MIN_POINTS, pointwise.POINTS_PER_MODE, assembly.QuasiStatic,
+        self.saved = (point_assembly.EXPANDED_POINT_STRAINS, pointwise.MIN_POINTS,
+                      pointwise.DF1_MIN_POINTS, pointwise.EXTRA_POINTS,
+                      pointwise.DF1_EXTRA_POINTS, assembly.QuasiStatic,
                       fmu_build.COMPILE_FLAGS)  # fmt: skip
         self.saved += (assembly.quasi_static_solution, assembly.qr_solve)
         if not v.expand:
-            assembly.EXPANDED_POINT_STRAINS = ()
+            point_assembly.EXPANDED_POINT_STRAINS = ()
         if v.full_sx:  # a linear solve that expands to SX
             assembly.quasi_static_solution = functools.partial(
                 quasi_static_solution, linear_solver="symbolicqr"
             )
             assembly.qr_solve = lambda m: ca.solve(m.M, m.rhs, "symbolicqr")
         if v.points is not None:  # that many points whatever the modes
-            pointwise.MIN_POINTS, pointwise.POINTS_PER_MODE = v.points, 0
-            pointwise.DF1_MIN_POINTS = v.points
+            pointwise.MIN_POINTS, pointwise.EXTRA_POINTS = v.points, 0
+            pointwise.DF1_MIN_POINTS, pointwise.DF1_EXTRA_POINTS = v.points, 0
         pointwise.point_kinematics.cache_clear()
         assembly.QuasiStatic = functools.partial(QuasiStatic, rate_passes=v.rate_passes)
         fmu_build.COMPILE_FLAGS = (v.flags, *fmu_build.COMPILE_FLAGS[1:])
 
     def __exit__(self, *_) -> None:
-        (assembly.EXPANDED_POINT_STRAINS, pointwise.MIN_POINTS, pointwise.DF1_MIN_POINTS,
-         pointwise.POINTS_PER_MODE,
+        (point_assembly.EXPANDED_POINT_STRAINS, pointwise.MIN_POINTS, pointwise.DF1_MIN_POINTS,
+         pointwise.EXTRA_POINTS, pointwise.DF1_EXTRA_POINTS,
          assembly.QuasiStatic, fmu_build.COMPILE_FLAGS,
          assembly.quasi_static_solution, assembly.qr_solve) = self.saved  # fmt: skip
         pointwise.point_kinematics.cache_clear()

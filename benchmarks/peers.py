@@ -13,10 +13,11 @@ converged reference shipped with fmubeam, ``fmubeam.studies.reference.load_conve
 estimated error ≤ 1e-8 m):
 
 - units: every formulation of the registry (``fmubeam.model.formulations.KEYS``) with
-  4, 6 and 8 in-plane bending functions (4 axial where the formulation has an axial
-  field), each run with its default solver (chosen from the model) and tighter settings
-  while they bring the error down (by more than 10 %: otherwise the model error rules),
-  after an RK4 default also Radau5 from its default tolerance on, in the C loop (the
+  4, 6 and 8 in-plane bending functions (1 and 4 axial functions where the formulation
+  has an axial field), each run with its default solver (chosen from the model) and
+  tighter settings while they bring the error down (by more than 10 %: otherwise the
+  model error rules), Radau5 from rtol 1e-5 on (looser than its default 1e-6: a target may
+  allow it), after an RK4 default also Radau5, in the C loop (the
   driver of ``benchmarks/common.py``); the cheapest unit within the target is then timed
   through FMPy (``fmpy.simulate_fmu`` on a reused, extracted instance: FMPy's own loop)
   and through fmubeam's runner (``UnitRunner.simulate``);
@@ -39,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import math
 import os
 import sys
@@ -76,22 +78,23 @@ CASES = {  # name -> (beam preset, Ω_s)
 }
 TARGETS = (1e-3, 1e-4, 1e-5)
 BENDING = (4, 6, 8)
-AXIAL = 4
+AXIAL_COUNTS = (1, 4)  # axial functions tried where a formulation has an axial field
 STOP_TIME, INTERVAL, T_S = 30.0, 0.01, 15.0
 FIXED = {"hub.R": 0.0, "hub.J": 0.0}
-PEER_TOLERANCES = (1e-4, 1e-6, 1e-8, 1e-10)
+PEER_TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-8, 1e-10)
 GOALS = {"Exudyn": 100.0, "CVODES": 2.0, "solve_ivp": 10.0}  # FMPy at least this much faster
 NONLINEAR_BEFORE_MS = 269.8  # results/solver_reuse_baseline.csv: nonlinear 4+4, FMPy, 1e-8
 
 
 def ladders(choice: SolverSettings) -> list[list[tuple[str, SolverSettings]]]:
-    """The default solver and tighter settings of the same kind; after an RK4 default also
-    Radau5 from the default tolerance on (with an expensive right-hand side its long steps
-    can be cheaper at the same error; a Radau5 default is not followed by RK4, which
-    the stiffness that made it the default holds to tiny steps)."""
+    """The default solver and tighter settings of the same kind (Radau5 from rtol 1e-5, one
+    step looser than its default); after an RK4 default also Radau5 (with an expensive
+    right-hand side its long steps can be cheaper at the same error; a Radau5 default is
+    not followed by RK4, which the stiffness that made it the default holds to tiny
+    steps)."""
     radau = [(f"Radau5 {r:g}", SolverSettings(method=SolverMethod.RADAU5, rtol=r, atol=r,
                                               max_steps=1_000_000))
-             for r in (1e-6, 1e-8, 1e-10)]  # fmt: skip
+             for r in (1e-5, 1e-6, 1e-8, 1e-10)]  # fmt: skip
     if choice.method != SolverMethod.RK4:
         return [radau]
     n = choice.substeps or 1
@@ -107,8 +110,9 @@ def unit_rows(cases: list[str], bending: tuple[int, ...], keys: tuple[str, ...])
     beams = dict.fromkeys(CASES[c][0] for c in cases)
     for beam in beams:
         for key in keys:
-            for count in bending:
-                modes = Modes(inplane=count, axial=AXIAL)
+            axial_counts = AXIAL_COUNTS if formulations.get(key).has_axial_field else (1,)
+            for count, axial in itertools.product(bending, axial_counts):
+                modes = Modes(inplane=count, axial=axial)
                 model = build_model(key, beam, HubMotion("spinup", T_s=T_S), modes,
                                     outputs=("tip.v",), fixed=FIXED)  # fmt: skip
                 started = time.perf_counter()
@@ -118,7 +122,9 @@ def unit_rows(cases: list[str], bending: tuple[int, ...], keys: tuple[str, ...])
                 choice = choose_solver(model)
                 for case in (c for c in cases if CASES[c][0] == beam):
                     reference = load_converged(case)
-                    default = ladders(choice.settings)[0][0][0]
+                    default = (f"RK4 {choice.settings.substeps or 1}"
+                               if choice.settings.method == SolverMethod.RK4
+                               else f"Radau5 {choice.settings.rtol or 1e-6:g}")  # fmt: skip
                     settings_tried = [
                         (label, settings, k == 0)
                         for ladder in ladders(choice.settings)
@@ -185,7 +191,8 @@ def peer_rows(case: str, unit: dict, target: float, repeats: int) -> list[dict]:
     """CVODES and solve_ivp on the equations of ``unit``: the ladder of tolerances."""
     beam, omega = CASES[case]
     model = build_model(unit["formulation"], beam, HubMotion("spinup", Omega_s=omega, T_s=T_S),
-                        Modes(inplane=unit["inplane"], axial=AXIAL), outputs=("tip.v",),
+                        Modes(inplane=unit["inplane"], axial=max(unit["axial"], 1)),
+                        outputs=("tip.v",),
                         fixed=FIXED)  # fmt: skip
     reference = load_converged(case)
     times = np.linspace(0.0, STOP_TIME, round(STOP_TIME / INTERVAL) + 1)
@@ -248,33 +255,51 @@ def cheapest(rows: list[dict], target: float, runner: str) -> dict | None:
     return min(within, key=lambda r: r["cpu_s"]) if within else None
 
 
-def nonlinear_before_after(repeats: int) -> tuple[str, dict]:
-    """nonlinear 4 + 4 on Wu & Haug at 4 rad/s: default solver now, through FMPy."""
-    model = build_model("nonlinear", "wu_haug1988", HubMotion("spinup", T_s=T_S),
-                        Modes(inplane=4, axial=4), outputs=("tip.v",), fixed=FIXED)  # fmt: skip
-    path = str(build_fmu(model))
+NONLINEAR_FORMS = {  # label -> axial basis and field of nonlinear 4 + 4
+    "the modal form of the run before (axial_basis complete, axial states)": (
+        "complete",
+        "dynamic",
+    ),
+    "the cured default (strain basis, axial states)": ("auto", "auto"),
+}
+
+
+def nonlinear_before_after(repeats: int) -> tuple[str, list[dict]]:
+    """nonlinear 4 + 4 on Wu & Haug at 4 rad/s, default solver now, through FMPy: the
+    modal form the baseline ran (the same equations: the 5× goal is judged on it) and the
+    cured default."""
     reference = load_converged("wu_haug_4")
-    run = CUnit.load(Path(path)).run({"spinup.Omega_s": 4.0}, STOP_TIME, INTERVAL,
-                                     outputs=["tip.v"], repeats=repeats)  # fmt: skip
-    error = max_error(run.time, run.outputs["tip.v"], reference.t, reference.tip_v)
-    tight = CUnit.load(Path(path)).run(
-        {"spinup.Omega_s": 4.0, **SolverSettings(method=SolverMethod.RADAU5, rtol=1e-8,
-                                                 atol=1e-8).values()},
-        STOP_TIME, INTERVAL, outputs=["tip.v"])  # fmt: skip
-    tight_error = max_error(tight.time, tight.outputs["tip.v"], reference.t, reference.tip_v)
-    now = fmpy_cpu(path, {"spinup.Omega_s": 4.0}, repeats)
-    line = (
-        f"`nonlinear` 4 + 4, Wu & Haug 4 rad/s, default solver ({choose_solver(model).reason}): "
-        f"{now * 1e3:.1f} ms through FMPy, error {error:.3e} m against the reference (Radau5 "
-        f"at 1e-8, the setting of the run before: {tight_error:.3e} m); before: "
-        f"{NONLINEAR_BEFORE_MS:.1f} ms (results/solver_reuse_baseline.csv): "
-        f"{NONLINEAR_BEFORE_MS / (now * 1e3):.1f}× cheaper (goal 5×: "
-        f"{'met' if NONLINEAR_BEFORE_MS / (now * 1e3) >= 5 else 'not met'})."
-    )
-    return line, {"case": "wu_haug_4", "runner": "FMPy (nonlinear 4+4, default solver)",
-                  "formulation": "nonlinear", "inplane": 4, "axial": 4,
-                  "states": len(model.states), "setting": "default", "error": error,
-                  "cpu_s": now}  # fmt: skip
+    lines, rows = [], []
+    for label, (basis, field) in NONLINEAR_FORMS.items():
+        modes = Modes(inplane=4, axial=4, axial_basis=basis, axial_field=field)
+        model = build_model("nonlinear", "wu_haug1988", HubMotion("spinup", T_s=T_S), modes,
+                            outputs=("tip.v",), fixed=FIXED)  # fmt: skip
+        path = str(build_fmu(model))
+        unit = CUnit.load(Path(path))
+        run = unit.run({"spinup.Omega_s": 4.0}, STOP_TIME, INTERVAL, outputs=["tip.v"],
+                       repeats=repeats)  # fmt: skip
+        error = max_error(run.time, run.outputs["tip.v"], reference.t, reference.tip_v)
+        tight = unit.run(
+            {"spinup.Omega_s": 4.0, **SolverSettings(method=SolverMethod.RADAU5, rtol=1e-8,
+                                                     atol=1e-8).values()},
+            STOP_TIME, INTERVAL, outputs=["tip.v"])  # fmt: skip
+        tight_error = max_error(tight.time, tight.outputs["tip.v"], reference.t, reference.tip_v)
+        now = fmpy_cpu(path, {"spinup.Omega_s": 4.0}, repeats)
+        ratio = NONLINEAR_BEFORE_MS / (now * 1e3)
+        verdict = f"goal 5×: {'met' if ratio >= 5 else 'not met'}" if basis == "complete" else (
+            "another model: its error is not the baseline's")  # fmt: skip
+        lines.append(
+            f"`nonlinear` 4 + 4, {label}, Wu & Haug 4 rad/s, default solver "
+            f"({choose_solver(model).reason}): {now * 1e3:.1f} ms through FMPy, error "
+            f"{error:.3e} m against the reference (Radau5 at 1e-8, the setting of the run "
+            f"before: {tight_error:.3e} m); before: {NONLINEAR_BEFORE_MS:.1f} ms "
+            f"(results/solver_reuse_baseline.csv, the modal form): {ratio:.1f}× ({verdict})."
+        )
+        rows.append({"case": "wu_haug_4", "runner": f"FMPy (nonlinear 4+4 {basis}, default solver)",
+                     "formulation": "nonlinear", "inplane": 4, "axial": 4,
+                     "states": len(model.states), "setting": "default", "error": error,
+                     "cpu_s": now})  # fmt: skip
+    return "\n\n".join(lines), rows
 
 
 def report(
@@ -378,7 +403,7 @@ def main() -> None:
     rows = unit_rows(cases, (4, 6) if args.quick else BENDING, keys)
     text, extra = report(rows, cases, tuple(args.targets), args.repeats, not args.no_exudyn)
     line, nonlinear = nonlinear_before_after(args.repeats)
-    rows += [*extra, nonlinear]
+    rows += [*extra, *nonlinear]
     load = os.getloadavg()
     header = (
         f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, formulations "

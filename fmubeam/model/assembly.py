@@ -58,7 +58,7 @@ from fmubeam.model.outputs import (
     output_variable,
 )
 from fmubeam.model.parameters import HUB_PARAMETERS, check_fixed, parameter
-from fmubeam.model.point_assembly import point_mechanics_of
+from fmubeam.model.point_assembly import expanded, point_mechanics_of
 from fmubeam.model.pointwise import AxialTreatment, axial_treatment, strain_basis_energies
 from fmubeam.model.tip import TipBody
 
@@ -543,8 +543,10 @@ def build_model(
         mechanics = replace(
             mechanics, algebraic=tuple(c for c in mechanics.coordinates if c.startswith(axial))
         )
-    elif energies.points is not None and request.spec.axial_strain in EXPANDED_POINT_STRAINS:
-        mechanics = replace(mechanics, function=expanded(mechanics.function))
+    elif energies.points is not None:
+        mechanics = replace(
+            mechanics, function=expanded(mechanics.function, request.spec.axial_strain)
+        )
     return to_model(request, symbols, mechanics, wanted, folded)
 
 
@@ -565,26 +567,6 @@ def unpruned_model(
     general_hub = hub if hub.kind == "free" else replace(hub, kind="input3d")
     general_modes = replace(modes, outofplane=max(modes.outofplane, modes.inplane))
     return build_model(formulation, beam, general_hub, general_modes, outputs=None, name=name)
-
-
-# The mass-point mechanics with their axial coordinates as states are expanded from MX
-# (loops over the points, calls) to straight-line SX code: the DF-1 unit's right-hand side
-# costs 4.3 µs instead of 6.6 µs with 6 + 3 modes and 12 points (benchmarks/cured_cost.py),
-# exact's 4 + 1 functions, 8 points, 2.0 µs instead of 3.1 µs (benchmarks/exact_cost.py).
-# Not with condensed axial coordinates (the derivative of the expanded mechanics made the
-# generated code take 17 s to compile), and not beyond EXPANSION_LIMIT instructions, where
-# gcc's time on the straight-line code grows faster than the run time falls (exact with
-# 10 + 10 functions out of and in the plane: 76 k instructions, an estimated 14 minutes
-# of compiling; as MX it builds in seconds).
-EXPANDED_POINT_STRAINS = ("moderate", "green", "exact")
-EXPANSION_LIMIT = 20_000
-
-
-def expanded(function: ca.Function) -> ca.Function:
-    """``function`` as straight-line SX code, unless that has more than
-    :data:`EXPANSION_LIMIT` instructions (then the MX function itself)."""
-    sx = function.expand()
-    return sx if sx.n_instructions() <= EXPANSION_LIMIT else function
 
 
 # -- 7. the model ------------------------------------------------------------------------

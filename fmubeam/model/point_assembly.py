@@ -140,3 +140,26 @@ def point_mechanics_of(
         if algebraic
         else None,
     )
+
+
+# The mass-point mechanics with their axial coordinates as states are expanded from MX
+# (loops over the points, calls) to straight-line SX code, which runs faster
+# (benchmarks/cured_cost.py for the DF-1 strains, benchmarks/exact_cost.py for exact). Not
+# with condensed axial coordinates (the derivative of the expanded mechanics made the
+# generated code take 17 s to compile), and not beyond EXPANSION_LIMIT instructions: cold
+# builds with SX mechanics of 17 k to 35 k instructions took 4.2–5.8 s of CPU (exact 10 + 4
+# functions, 29 k; nonlinear 10 + 10 out of and in the plane + 4, 35 k), while exact 8 + 8
+# + 4 (48 k) is estimated by fmubeam.fmu.cost at 6 minutes of compiling and refused; as MX
+# it builds in about a second.
+EXPANDED_POINT_STRAINS = ("moderate", "green", "exact")
+EXPANSION_LIMIT = 40_000
+
+
+def expanded(function: ca.Function, strain: str) -> ca.Function:
+    """The mechanics ``function`` of a beam with the axial strain ``strain`` as straight-line
+    SX code if that strain is one of :data:`EXPANDED_POINT_STRAINS` and the code has at most
+    :data:`EXPANSION_LIMIT` instructions; otherwise the MX function itself."""
+    if strain not in EXPANDED_POINT_STRAINS:
+        return function
+    sx = function.expand()
+    return sx if sx.n_instructions() <= EXPANSION_LIMIT else function

@@ -36,8 +36,8 @@ beam at 10 rad/s) 8 functions leave a relative tip error of 1.9e-4 with modes, 9
 the corrected basis and 3.9e-7 with integrated Legendre polynomials, whose highest
 frequency is however 2591 against 928 and 555 (units √(EI/ρAL⁴)): the corrected basis is
 nearly as accurate as the polynomial one at a third of its stiffness for explicit solvers.
-The energies are evaluated at a Gauss-Legendre rule of 2 points per bending function (at
-least 12), the position by the rule's spectral running integral; cos and sin are not
+The energies are evaluated at a Gauss-Legendre rule of 4 points more than the bending
+functions (at least 8), the position by the rule's spectral running integral; cos and sin are not
 polynomials, so there are no modal tensors: the energies are SX expressions at the points,
 and the equations of motion are the same Lagrange equations written for mass points
 (:func:`fmubeam.model.pointwise.point_mechanics`, checked against CasADi's differentiation of T).
@@ -49,11 +49,15 @@ bending functions and 3.1e-7 m with 8 (3 axial strain functions); with 4 functio
 10 rad/s cases stay at 4.1e-5 and 1.3e-4 m. tip.u is within 1.3e-6 m from 6 functions on,
 the error of the 3 axial strain functions.
 
-The stretch carries frequencies far above the bending ones. By default
-(``axial_field = "auto"``) its coordinates are quasi-static algebraic unknowns solved
-inside the equations (:mod:`fmubeam.model.condensation`), so the unit is an explicit, non-stiff
-ODE of the bending coordinates; ``axial_field = "dynamic"`` keeps them as (stiff) states,
-for the implicit solver.
+The stretch carries frequencies far above the bending ones (its first near
+(π/2)√(EA/ρA)/L, about 1000 rad/s on Wu & Haug's beam), so by default (``axial_field =
+"auto"``) its coordinates are stiff states, for the implicit solver the unit then starts
+with (Radau IIA, :mod:`fmubeam.fmu.defaults`), and the mechanics are straight-line code:
+one right-hand side with 4 + 1 functions costs about 2 µs, a 30 s spin-up at 1e-5 m a few
+milliseconds (``benchmarks/README.md``). ``axial_field = "quasi_static"`` makes them
+algebraic unknowns solved inside the equations (:mod:`fmubeam.model.condensation`): an
+explicit, non-stiff ODE of the bending coordinates, for explicit solvers, at about ten
+times the cost of one right-hand side.
 """
 
 from .base import Formulation, register
@@ -78,7 +82,7 @@ EXACT = register(
         axial_coordinate="s",
         axial_strain="exact",
         stiffening_enters="exact kinematics r' = (1 + ε)(cos ψ, sin ψ), κ = ψ'",
-        character="nonlinear, exact; quasi-static stretch, not stiff",
+        character="nonlinear, exact; stretch as stiff states (implicit solver)",
         energies=exact_energies,
     )
 )
