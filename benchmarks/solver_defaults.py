@@ -2,6 +2,7 @@
 
     python benchmarks/solver_defaults.py           # kane_spinup and wu_haug_spinup, 4 and 10 modes
     python benchmarks/solver_defaults.py --quick   # kane_spinup, 4 modes
+    python benchmarks/solver_defaults.py --formulations exact   # these again, the rest kept
 
 For every formulation of the shipped spin-up scenes (their beams, hub motions and axial
 modes; 4 and 10 in-plane modes), the largest |eigenvalue| of the linearisation that
@@ -27,6 +28,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -66,11 +68,13 @@ def tight_run(unit: CUnit, start: dict[str, float]):
     raise RuntimeError(f"{unit.fmu_path.name}: no tight run succeeded ({run.message})")
 
 
-def measure(scene_name: str, inplane: int) -> list[dict]:
+def measure(scene_name: str, inplane: int, keys: Sequence[str] | None = None) -> list[dict]:
+    """Every solver on every unit of the scene with ``inplane`` modes (of the formulations
+    ``keys`` only, if given)."""
     scene = load_scene(scene_name)
     scene = dataclasses.replace(scene, modes=dataclasses.replace(scene.modes, inplane=inplane))
     rows = []
-    for key in scene.formulations:
+    for key in (k for k in scene.formulations if keys is None or k in keys):
         model = scene.model(key)
         largest = largest_eigenvalue(model)
         chosen = choose_solver(model, INTERVAL)
@@ -139,6 +143,13 @@ def main() -> None:
         action="store_true",
         help="only write the table again from results/solver_defaults.csv",
     )
+    parser.add_argument(
+        "--formulations",
+        nargs="+",
+        metavar="KEY",
+        default=None,
+        help="measure these formulations again and keep the other rows of the CSV",
+    )
     args = parser.parse_args()
     if args.report:
         with (RESULTS_DIR / "solver_defaults.csv").open() as stream:
@@ -155,8 +166,13 @@ def main() -> None:
     plan = [("kane_spinup", 4)] if args.quick else [
         ("kane_spinup", 4), ("wu_haug_spinup", 4), ("kane_spinup", 10),
     ]  # fmt: skip
-    rows = [row for scene, inplane in plan for row in measure(scene, inplane)]
+    rows = [row for scene, inplane in plan for row in measure(scene, inplane, args.formulations)]
     name = "solver_defaults_quick" if args.quick else "solver_defaults"
+    if args.formulations and (RESULTS_DIR / f"{name}.csv").exists():
+        with (RESULTS_DIR / f"{name}.csv").open() as stream:
+            kept = [{**r, "ok": r["ok"] == "True"} for r in csv.DictReader(stream)
+                    if r["formulation"] not in args.formulations]  # fmt: skip
+        rows = kept + rows
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
     with (RESULTS_DIR / f"{name}.csv").open("w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
