@@ -13,7 +13,7 @@ converged reference shipped with fmubeam, ``fmubeam.studies.reference.load_conve
 estimated error ≤ 1e-8 m):
 
 - units: every formulation of the registry (``fmubeam.model.formulations.KEYS``) with
-  4, 6 and 8 in-plane bending functions (1 and 4 axial functions where the formulation
+  4, 5, 6 and 8 in-plane bending functions (1 and 4 axial functions where the formulation
   has an axial field), each run with its default solver (chosen from the model) and
   tighter settings while they bring the error down (by more than 10 %: otherwise the
   model error rules), Radau5 from rtol 1e-5 on (looser than its default 1e-6: a target may
@@ -77,7 +77,7 @@ CASES = {  # name -> (beam preset, Ω_s)
     "kane_10": ("kane1987", 10.0),
 }
 TARGETS = (1e-3, 1e-4, 1e-5)
-BENDING = (4, 6, 8)
+BENDING = (4, 5, 6, 8)
 AXIAL_COUNTS = (1, 4)  # axial functions tried where a formulation has an axial field
 STOP_TIME, INTERVAL, T_S = 30.0, 0.01, 15.0
 FIXED = {"hub.R": 0.0, "hub.J": 0.0}
