@@ -178,7 +178,13 @@ def main() -> None:
         writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    text = summary(rows)
+    header = None
+    if args.formulations:
+        load = os.getloadavg()
+        header = (f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} for "
+                  f"{', '.join(args.formulations)} (load average {load[0]:.1f} at the end), the "
+                  f"other rows kept from the previous run")  # fmt: skip
+    text = summary(rows, header)
     (RESULTS_DIR / f"{name}.md").write_text(text)
     print(text)
 
