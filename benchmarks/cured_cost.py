@@ -320,6 +320,26 @@ def table(rows: list[Row]) -> list[str]:
     return lines
 
 
+def measure_grid(runs: list[tuple[str, Modes, Variant, bool]], path: Path) -> None:
+    """Measure every (formulation, modes, variant, with model error) of ``runs``, retime the
+    chosen settings in rounds, write the rows to ``path`` and print the table."""
+    began = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    load = os.getloadavg()
+    chosen: list[Chosen] = []
+    for key, modes, variant, with_error in runs:
+        chosen += measure(key, modes, variant, with_error)
+    retime(chosen)
+    rows = [row for row, _, _ in chosen]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(Row.__annotations__))
+        writer.writeheader()
+        writer.writerows(asdict(r) for r in rows)
+    print(f"{began}, {platform.python_version()}, {os.cpu_count()} cores, load average "
+          f"{load[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")  # fmt: skip
+    print("\n".join(table(rows)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="kane and the new default only")
@@ -327,21 +347,7 @@ def main() -> None:
     args = parser.parse_args()
     name = "cured_cost_default.csv" if args.quick else "cured_cost_levers.csv"
     args.csv = args.csv or ROOT / "benchmarks/results" / name
-    began = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    load = os.getloadavg()
-    chosen: list[Chosen] = []
-    for key, modes, variant, with_error in grid(args.quick):
-        chosen += measure(key, modes, variant, with_error)
-    retime(chosen)
-    rows = [row for row, _, _ in chosen]
-    args.csv.parent.mkdir(parents=True, exist_ok=True)
-    with args.csv.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(Row.__annotations__))
-        writer.writeheader()
-        writer.writerows(asdict(r) for r in rows)
-    print(f"{began}, {platform.python_version()}, {os.cpu_count()} cores, load average "
-          f"{load[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")  # fmt: skip
-    print("\n".join(table(rows)))
+    measure_grid(grid(args.quick), args.csv)
 
 
 if __name__ == "__main__":

@@ -25,17 +25,12 @@ writes benchmarks/results/exact_cost.csv and prints the table of benchmarks/READ
 from __future__ import annotations
 
 import argparse
-import csv
-import os
-import platform
 import sys
-import time
-from dataclasses import asdict
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from cured_cost import ROOT, Chosen, Row, Variant, measure, retime, table
+from cured_cost import ROOT, Variant, measure_grid
 
 from fmubeam.model.modes import Modes
 
@@ -63,21 +58,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--csv", type=Path, default=ROOT / "benchmarks/results/exact_cost.csv")
     args = parser.parse_args()
-    began = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    load = os.getloadavg()
-    chosen: list[Chosen] = []
-    for key, modes, variant, with_error in grid():
-        chosen += measure(key, modes, variant, with_error)
-    retime(chosen)
-    rows: list[Row] = [row for row, _, _ in chosen]
-    args.csv.parent.mkdir(parents=True, exist_ok=True)
-    with args.csv.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(Row.__annotations__))
-        writer.writeheader()
-        writer.writerows(asdict(r) for r in rows)
-    print(f"{began}, {platform.python_version()}, {os.cpu_count()} cores, load average "
-          f"{load[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")  # fmt: skip
-    print("\n".join(table(rows)))
+    measure_grid(grid(), args.csv)
 
 
 if __name__ == "__main__":
