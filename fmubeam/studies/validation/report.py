@@ -170,8 +170,8 @@ def _reading(study: Study) -> list[str]:
     if "kane_1" in study.settings.cases:
         spread = [abs(peak_change("kane_1", k)) for k in _formulations().KEYS]
         lines.append(
-            "At Ω_s = 1 rad/s, below the first bending frequency, all nine peaks are within "
-            f"{max(spread):.2g} % of the reference, `conventional` "
+            f"At Ω_s = 1 rad/s, below the first bending frequency, all {len(spread)} peaks are "
+            f"within {max(spread):.2g} % of the reference, `conventional` "
             f"({peak_change('kane_1', 'conventional'):+.3g} %) and `likins` "
             f"({peak_change('kane_1', 'likins'):+.3g} %) included: stiffening matters little "
             "until the spin approaches the bending frequency."
