@@ -402,6 +402,14 @@ static int evaluate_outputs_forward(Instance *inst, const double *dt, const doub
 }
 #endif
 
+/* Index of the first entry of v[0..n) that is not finite, or -1 when all are. */
+static int first_nonfinite(const double *v, int n) {
+    for (int i = 0; i < n; i++) {
+        if (!isfinite(v[i])) return i;
+    }
+    return -1;
+}
+
 static UnitStatus update_derivatives(Instance *inst, const char *function) {
     if (inst->derivatives_valid) return UNIT_OK;
     if (evaluate_ode(inst, inst->s.time, inst->s.x, inst->xdot) != 0) {
@@ -410,13 +418,11 @@ static UnitStatus update_derivatives(Instance *inst, const char *function) {
                     inst->s.time);
         return UNIT_DISCARD;
     }
-    for (int i = 0; i < UNIT_NX; i++) {
-        if (!isfinite(inst->xdot[i])) {
-            log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD,
-                        "%s: der(%s) is not finite at t = %.17g", function,
-                        unit_state_names[i], inst->s.time);
-            return UNIT_DISCARD;
-        }
+    const int bad_state = first_nonfinite(inst->xdot, UNIT_NX);
+    if (bad_state >= 0) {
+        log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD, "%s: der(%s) is not finite at t = %.17g",
+                    function, unit_state_names[bad_state], inst->s.time);
+        return UNIT_DISCARD;
     }
     inst->derivatives_valid = 1;
     return UNIT_OK;
@@ -429,13 +435,11 @@ static UnitStatus update_outputs(Instance *inst, const char *function) {
                     "%s: evaluating the outputs failed at t = %.17g", function, inst->s.time);
         return UNIT_DISCARD;
     }
-    for (int i = 0; i < UNIT_NY; i++) {
-        if (!isfinite(inst->y[i])) {
-            log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD,
-                        "%s: output %s is not finite at t = %.17g", function,
-                        unit_output_names[i], inst->s.time);
-            return UNIT_DISCARD;
-        }
+    const int bad_output = first_nonfinite(inst->y, UNIT_NY);
+    if (bad_output >= 0) {
+        log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD, "%s: output %s is not finite at t = %.17g",
+                    function, unit_output_names[bad_output], inst->s.time);
+        return UNIT_DISCARD;
     }
     inst->outputs_valid = 1;
     return UNIT_OK;
@@ -1115,10 +1119,7 @@ static int flags_all(const int *v, int n) {
 }
 
 static int finite_all(const double *v, int n) {
-    for (int i = 0; i < n; i++) {
-        if (!isfinite(v[i])) return 0;
-    }
-    return 1;
+    return first_nonfinite(v, n) < 0;
 }
 
 static int within_all(const double *v, const double *low, const double *high,
@@ -1381,11 +1382,9 @@ static UnitStatus check_state_count(Instance *inst, const char *f, size_t nx, co
 static UnitStatus set_continuous_states(Instance *inst, const char *f, const double x[],
                                         size_t nx) {
     if (check_state_count(inst, f, nx, x, "x") != UNIT_OK) return UNIT_ERROR;
-    for (size_t i = 0; i < nx; i++) {
-        if (!isfinite(x[i])) {
-            return fail(inst, f, "value %g for state %s is not finite", x[i],
-                        unit_state_names[i]);
-        }
+    const int bad = first_nonfinite(x, (int)nx);
+    if (bad >= 0) {
+        return fail(inst, f, "value %g for state %s is not finite", x[bad], unit_state_names[bad]);
     }
     for (size_t i = 0; i < nx; i++) inst->s.x[i] = x[i];
     invalidate(inst);
