@@ -29,9 +29,9 @@ from fmubeam.model.mount import Mount, rotation
 from fmubeam.model.tip import TipBody
 from fmubeam.runtime.oracle import simulate_model
 
-# The formulations that can carry a tip body, damping and a mount: every one but the mass-point
-# stage of `exact`, which refuses them (hanagud_sarkar and nonlinear take their modal basis).
-APPENDAGE_KEYS = [k for k in formulations.KEYS if k != "exact"]
+# The formulations that can carry a tip body, damping and a mount: every one (hanagud_sarkar
+# and nonlinear take their modal basis, exact its mass points).
+APPENDAGE_KEYS = list(formulations.KEYS)
 
 KANE = preset("kane1987")
 EI, RHOA, L, EA = KANE.EI, KANE.rhoA, KANE.L, KANE.EA
@@ -203,7 +203,7 @@ def test_first_frequency_with_a_tip_mass_solves_the_frequency_equation(key: str)
     assert 0 < first / expected - 1 < 1e-4  # 4.3e-5 measured with six modes
 
 
-@pytest.mark.parametrize("key", ["kane", "nonlinear", "banerjee"])
+@pytest.mark.parametrize("key", ["kane", "nonlinear", "banerjee", "exact"])
 def test_first_frequencies_with_offset_and_rotary_inertia_in_both_planes(key: str) -> None:
     """A body with its centre of mass 0.5 m beyond the tip and 5 kg·m² about it, in the
     plane of spin (J₃) and out of it (J₂): both first frequencies solve the tip-body
@@ -238,7 +238,7 @@ def test_static_deflection_with_a_tip_body_under_base_acceleration(key: str) -> 
     assert out["root.moment[3]"] == pytest.approx(moment, rel=1e-6)
 
 
-@pytest.mark.parametrize("key", ["kane", "vigneron", "banerjee", "nonlinear"])
+@pytest.mark.parametrize("key", ["kane", "vigneron", "banerjee", "nonlinear", "exact"])
 def test_a_lateral_offset_turns_an_axial_load_into_a_tip_moment(key: str) -> None:
     """An acceleration a along the beam pulls the body, e₂ off the axis, with −m a: a tip
     moment m a e₂ that bends the beam by v(L) = m a e₂ L²/(2EI) (modes converge like N⁻²
@@ -344,7 +344,7 @@ def test_damped_free_vibration_decays_at_zeta_omega() -> None:
     assert rate == pytest.approx(0.005 * omega_1, rel=5e-3)
 
 
-@pytest.mark.parametrize("key", ["kane", "nonlinear"])
+@pytest.mark.parametrize("key", ["kane", "nonlinear", "exact"])
 def test_damping_never_adds_energy_and_spares_the_rigid_rotation(key: str) -> None:
     """A free hub spinning with a vibrating damped beam and a tip body: the angular momentum
     stays, the energy never grows, and it falls towards that of the rigid rotation with the
@@ -419,7 +419,7 @@ def bus_inputs(motion: dict[str, np.ndarray]) -> dict[str, float]:
     }
 
 
-@pytest.mark.parametrize("key", ["kane", "nonlinear"])
+@pytest.mark.parametrize("key", ["kane", "nonlinear", "exact"])
 def test_a_stiff_mounted_beam_puts_the_rigid_rod_loads_on_the_bus(key: str) -> None:
     """Mounted at r with all three angles non-zero, a beam 10⁴ times stiffer than Kane's
     under constant bus rates, acceleration and reference-point acceleration settles where
@@ -574,7 +574,7 @@ def test_bad_appendage_tables_name_the_key(tmp_path, case, edit, words) -> None:
         assert word in message, (case, message)
 
 
-@pytest.mark.parametrize("key", ["kane", "laskin", "banerjee"])
+@pytest.mark.parametrize("key", ["kane", "laskin", "banerjee", "exact"])
 def test_every_appendage_parameter_acts(key: str) -> None:
     """No parameter of a body, damping or mount is offered that the equations ignore: each
     is a symbol of the state derivatives or of the outputs, in 3D and in the plane."""

@@ -12,6 +12,7 @@ import pytest
 from fmubeam.model.modes import STATIC_LOAD_SHAPES, corrected_bending_shapes, default_quadrature
 from fmubeam.model.points import point_rule
 from fmubeam.model.pointwise import KINEMATICS, point_mechanics, pointwise_energies
+from fmubeam.model.tip import TipSymbols, tip_body_terms
 
 
 def test_running_integral_is_exact_for_polynomials_below_the_point_count() -> None:
@@ -41,18 +42,24 @@ def _symbols(na: int, nv: int, nw: int) -> SimpleNamespace:
 
 
 def _parameters() -> dict[str, ca.SX]:
-    return {k: ca.SX.sym(k) for k in ("L", "R", "rhoA", "EA", "EI", "EI_w", "J")}
+    keys = ("L", "R", "rhoA", "EA", "EI", "EI_w", "J", "m", "e", "I", "eta")
+    return {k: ca.SX.sym(k, 3 if k in ("e", "I") else 1) for k in keys}
 
 
-VALUES = {"L": 10.0, "R": 0.7, "rhoA": 1.2, "EA": 2.8e7, "EI": 1.4e4, "EI_w": 9.0e3, "J": 40.0}
+VALUES = {"L": 10.0, "R": 0.7, "rhoA": 1.2, "EA": 2.8e7, "EI": 1.4e4, "EI_w": 9.0e3, "J": 40.0,
+          "m": 3.0, "e": [0.4, -0.3, 0.2], "I": [0.5, 2.0, 1.5], "eta": 0.01}  # fmt: skip
+CASES = [(k, h, False) for k in KINEMATICS for h in ("prescribed3d", "free")]
+CASES += [("exact", h, True) for h in ("prescribed3d", "free")]
 
 
-@pytest.mark.parametrize("kinematics", KINEMATICS)
-@pytest.mark.parametrize("hub", ["prescribed3d", "free"])
+@pytest.mark.parametrize(("kinematics", "hub", "appended"), CASES)
 def test_point_mechanics_are_lagrange_equations_of_the_kinetic_energy(
-    kinematics: str, hub: str
+    kinematics: str, hub: str, appended: bool
 ) -> None:
-    """M and f in d'Alembert's form (MX) equal those CasADi derives from T and U (SX)."""
+    """M and f in d'Alembert's form (MX) equal those CasADi derives from T and U (SX); with
+    ``appended`` a body at the tip (offset and inertia on every axis: T of
+    :func:`fmubeam.model.tip.tip_body_terms`, untruncated) and Kelvin–Voigt damping (the
+    force −η ∂D/∂q̇ of the energies' dissipation function)."""
     c = _symbols(2, 3, 2 if hub == "prescribed3d" else 0)
     par = _parameters()
     free = hub == "free"
@@ -63,38 +70,53 @@ def test_point_mechanics_are_lagrange_equations_of_the_kinetic_energy(
     shapes = ((1.0, -0.3), (1.0, 0.2), (1.0,))
     energies = pointwise_energies(kinematics, c, par, shapes, omega, accel)
     q, qd = c.q, c.qd
+    kinetic, potential = energies.kinetic, energies.strain + energies.translation
+    if appended:
+        body = TipSymbols(par["m"], par["e"], par["I"])
+        terms = tip_body_terms(body, energies.tip, energies.tip_angles, omega, accel, q, qd, None)
+        kinetic, potential = kinetic + terms.kinetic, potential + terms.translation
     if free:
         Q, Qd = ca.vertcat(ca.SX.sym("theta"), q), ca.vertcat(theta_d, qd)
-        kinetic = energies.kinetic + 0.5 * par["J"] * theta_d**2
+        kinetic = kinetic + 0.5 * par["J"] * theta_d**2
         inputs = [Q, Qd]
     else:
-        Q, Qd, kinetic = q, qd, energies.kinetic
+        Q, Qd = q, qd
         inputs = [Q, Qd, omega, alpha, accel]
     momentum = ca.gradient(kinetic, Qd)
-    potential = energies.strain + energies.translation
     force = ca.gradient(kinetic, Q) - ca.gradient(potential, Q) - ca.jtimes(momentum, Q, Qd)
     if not free:
         force -= ca.jtimes(momentum, omega, alpha)
+    if appended:
+        damping = -par["eta"] * ca.gradient(energies.dissipation, qd)
+        force += ca.vertcat(0, damping) if free else damping
     p = ca.vertcat(*par.values())
     by_ad = ca.Function("ad", [*inputs, p], [ca.jacobian(momentum, Qd), force])
 
     mx = [ca.MX.sym(f"i{k}", s.sparsity()) for k, s in enumerate(inputs)]
     p_mx = ca.MX.sym("p", p.sparsity())
-    values = {key: p_mx[k] for k, key in enumerate(par)}
+    values, start = {}, 0
+    for key, symbol in par.items():
+        values[key] = p_mx[start : start + symbol.numel()]
+        start += symbol.numel()
+    body_mx = TipSymbols(values["m"], values["e"], values["I"]) if appended else None
+    eta = values["eta"] if appended else None
     if free:
         zero = [ca.MX(0)] * 3
         spin = [ca.MX(0), ca.MX(0), mx[1][0]]
         mass, force = point_mechanics(
-            energies.points, values, shapes, mx[0][1:], mx[1][1:], spin, zero, zero, values["J"]
-        )
+            energies.points, values, shapes, mx[0][1:], mx[1][1:], spin, zero, zero,
+            values["J"], body_mx, eta,
+        )  # fmt: skip
     else:
         motion = [[m[k] for k in range(3)] for m in mx[2:]]
-        mass, force = point_mechanics(energies.points, values, shapes, mx[0], mx[1], *motion)
+        mass, force = point_mechanics(
+            energies.points, values, shapes, mx[0], mx[1], *motion, body=body_mx, eta=eta
+        )
     by_points = ca.Function("points", [*mx, p_mx], [mass, force])
 
     rng = np.random.default_rng(3)
     numbers = [rng.normal(scale=0.05, size=s.numel()) for s in inputs]
-    parameters = [VALUES[key] for key in par]
+    parameters = np.hstack([VALUES[key] for key in par])
     m1, f1 = (np.array(x) for x in by_points(*numbers, parameters))
     m2, f2 = (np.array(x) for x in by_ad(*numbers, parameters))
     assert np.allclose(m1, m2, rtol=1e-12, atol=1e-12 * np.abs(m2).max())

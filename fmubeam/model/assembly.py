@@ -86,9 +86,9 @@ class Request:
 
     @property
     def treatment(self) -> AxialTreatment:
-        """The axial basis and whether the axial coordinates are states. A tip body, damping
-        or a mount need the modal-tensor path (the mass-point stage has none of them yet):
-        "auto" then takes the complete modal basis for the DF-1 formulations."""
+        """The axial basis and whether the axial coordinates are states. The mass-point stage
+        carries a tip body, damping or a mount only with the exact kinematics: "auto" then
+        takes the complete modal basis for the DF-1 formulations."""
         modes = self.modes
         appended = any(x is not None for x in (self.beam.tip, self.beam.damping, self.hub.mount))
         if (
@@ -158,12 +158,12 @@ def check_request(
     )
     treatment = request.treatment  # a basis or field the formulation cannot take
     appended = any(x is not None for x in (beam.tip, beam.damping, hub.mount))
-    if treatment.kinematics is not None and appended:
+    if treatment.kinematics not in (None, "exact") and appended:
         raise ValueError(
-            f"formulation {spec.key!r} with axial_basis {treatment.basis!r} (mass points) "
-            "cannot carry a tip body, damping or a mount yet; allowed: a formulation of the "
-            'modal-tensor path, or hanagud_sarkar/nonlinear with axial_basis "auto", "rod" '
-            'or "complete"'
+            f"formulation {spec.key!r} with axial_basis {treatment.basis!r} (mass points of "
+            f"the {treatment.kinematics!r} strain) cannot carry a tip body, damping or a "
+            'mount; allowed: axial_basis "auto", "rod" or "complete" for it, or the '
+            "formulation exact"
         )
     return request
 

@@ -20,9 +20,11 @@ from fmubeam.model.contract import Mechanics, Variable
 from fmubeam.model.formulations.base import Formulation
 from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
+from fmubeam.model.mount import BeamKinetics, on_bus, rotation
 from fmubeam.model.outputs import OutputParts, output_candidates
 from fmubeam.model.points import PointKinematics
 from fmubeam.model.pointwise import axial_stiffness, point_mechanics, point_outputs
+from fmubeam.model.tip import TipSymbols
 
 
 def _parameter_values(
@@ -62,6 +64,19 @@ def _vectors(motion: dict[str, ca.MX]) -> tuple[list, list, list]:
     return vectors[0], vectors[1], vectors[2]
 
 
+# The fields of BeamKinetics by the names point_outputs gives them.
+BEAM_KINETICS = ("force", "moment", "H", "kinetic", "mass", "first_moment", "linear_momentum")
+
+
+def _body(values: dict[str, ca.MX]) -> TipSymbols:
+    """The tip body's parameters as MX; those a planar model does not have are zeros."""
+
+    def part(name: str) -> ca.MX:
+        return ca.vertcat(*[values.get(f"{name}_{i}", ca.MX(0)) for i in (1, 2, 3)])
+
+    return TipSymbols(values["tip_mass"], part("tip_offset"), part("tip_inertia"))
+
+
 def point_mechanics_of(
     kin: PointKinematics,
     spec: Formulation,
@@ -87,28 +102,45 @@ def point_mechanics_of(
     p = ca.MX.sym("p", len(kept))
     values = _parameter_values(symbols, declared, fixed, p)
     shapes = (beam.rhoA_shape, beam.EI_shape, beam.EA_shape)
+    body = _body(values) if beam.tip is not None else None
+    eta = values["eta"] if beam.damping is not None else None
     zero = [ca.MX(0)] * 3
     if hub.kind == "free":  # Q = (θ, q), ω = θ̇, the applied torque on the hub row
         q, qd, qdd = Q[1:], Qd[1:], Qdd[1:]
         omega, alpha, accel = [zero[0], zero[0], Qd[0]], [zero[0], zero[0], Qdd[0]], zero
-        mass, force = point_mechanics(kin, values, shapes, q, qd, omega, zero, zero, values["J"])
+        mass, force = point_mechanics(
+            kin, values, shapes, q, qd, omega, zero, zero, values["J"], body, eta
+        )
         force = force + ca.vertcat(motion["torque"], ca.MX.zeros(q.numel()))
     else:
         q, qd, qdd = Q, Qd, Qdd
         omega, alpha, accel = _vectors(motion)
-        mass, force = point_mechanics(kin, values, shapes, q, qd, omega, alpha, accel)
-    made = point_outputs(kin, values, shapes, q, qd, qdd, omega, alpha, accel)
+        mass, force = point_mechanics(
+            kin, values, shapes, q, qd, omega, alpha, accel, body=body, eta=eta
+        )
+    made = point_outputs(kin, values, shapes, q, qd, qdd, omega, alpha, accel, body)
+    kinetics = BeamKinetics(*(made[name] for name in BEAM_KINETICS))
+    hub_omega, hub_alpha = ca.vertcat(*omega), ca.vertcat(*alpha)
+    if hub.mount is not None:  # in bus axes, about the bus's reference point
+        position, angles = (
+            ca.vertcat(*[values[f"mount_{part}_{i}"] for i in (1, 2, 3)])
+            for part in ("position", "angle")
+        )
+        matrix = rotation(angles)
+        hub_omega, hub_alpha = ca.mtimes(matrix, hub_omega), ca.mtimes(matrix, hub_alpha)
+        kinetics = on_bus(matrix, position, hub_omega, kinetics)
     parts = OutputParts(
         tip=made["tip"],
         tip_axial_offset=0,
-        kinetic=made["kinetic"],
+        kinetic=kinetics.kinetic,
         strain=made["strain"],
-        H=made["H"],
-        force=made["force"],
-        moment=made["moment"],
+        H=kinetics.momentum,
+        force=kinetics.force,
+        moment=kinetics.moment,
         omega3=omega[2],
-        alpha3=alpha[2],
+        alpha3=hub_alpha[2],
         parameters=values,
+        hub_omega3=hub_omega[2],
     )
     candidates = output_candidates(spec, hub, modes, parts)
     y = [candidates[name] for name in wanted if name != "hub.theta"]

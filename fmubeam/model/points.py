@@ -62,7 +62,11 @@ class PointKinematics:
     which of x, y, z it has. ``direct`` gives, per component, a field that *is* the
     position component (DF-1's v and w), else None. ``offset_x_along`` adds L ξ to x (DF-1,
     whose u is a displacement from x); every position has the root offset R in x.
-    ``strain`` fields feed ``density`` (s, stiffnesses (EA, EI, EI_w)) -> (e, ∂e/∂s).
+    ``strain`` fields feed ``density`` (s, stiffnesses (EA, EI, EI_w)) -> (e, ∂e/∂s) and
+    ``dissipation`` (s, ṡ, stiffnesses) -> (d, ∂d/∂ṡ), d = ½ Σ EI_k κ̇_k² of the bending
+    curvatures κ_k of e (Kelvin–Voigt damping). ``tip_angles``: the kinematic fields whose
+    values at ξ = 1 are the tip angles (ψ, θ) of the axis' tangent (None for an angle the
+    model does not have), or None if the tangent's angles are no such fields.
     """
 
     rule: PointRule
@@ -74,6 +78,8 @@ class PointKinematics:
     strain: tuple[PointField, ...]
     density: ca.Function
     counts: tuple[int, int, int]
+    dissipation: ca.Function
+    tip_angles: tuple[PointField | None, PointField | None] | None
 
     @property
     def size(self) -> int:

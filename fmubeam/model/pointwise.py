@@ -58,6 +58,7 @@ from fmubeam.model.formulations.context import BeamEnergies, BeamSymbols
 from fmubeam.model.kinematics import polynomial_shape
 from fmubeam.model.modes import axial_shapes, bending_shapes, corrected_bending_shapes
 from fmubeam.model.points import PointField, PointKinematics, point_rule
+from fmubeam.model.tip import TipSymbols, body_equations, body_kinetics
 
 KINEMATICS = ("exact", "moderate", "green")
 MIN_POINTS = 8
@@ -150,18 +151,27 @@ def point_kinematics(kinematics: str, na: int, nv: int, nw: int) -> PointKinemat
         strain += [bending(g, 2, -2) for g, n in ((INPLANE, nv), (OUTOFPLANE, nw)) if n]
     s = ca.SX.sym("s", len(strain))
     stiffness = ca.SX.sym("k", 3)  # EA, EI, EI_w at the point
-    energy = 0.5 * stiffness[0] * s[0] ** 2
     if kinematics == "exact":
         rest = {(f.group, f.power): s[i] for i, f in enumerate(strain)}
         theta = rest.get((OUTOFPLANE, -1), ca.SX(0))
-        if nv:
-            energy += 0.5 * stiffness[1] * (ca.cos(theta) * rest[(INPLANE, -2)]) ** 2
-        if nw:
-            energy += 0.5 * stiffness[2] * rest[(OUTOFPLANE, -2)] ** 2
+        bends = [(1, ca.cos(theta) * rest[(INPLANE, -2)])] if nv else []
+        bends += [(2, rest[(OUTOFPLANE, -2)])] if nw else []
     else:
-        for i, f in enumerate(strain[1:], start=1):
-            energy += 0.5 * stiffness[1 if f.group == INPLANE else 2] * s[i] ** 2
+        bends = [(1 if f.group == INPLANE else 2, s[i]) for i, f in enumerate(strain[1:], 1)]
+    energy = 0.5 * stiffness[0] * s[0] ** 2
+    sd = ca.SX.sym("sd", len(strain))
+    dissipation = ca.SX(0)
+    for k, curvature in bends:  # (stiffness, κ)
+        energy += 0.5 * stiffness[k] * curvature**2
+        dissipation += 0.5 * stiffness[k] * ca.jtimes(curvature, s, sd) ** 2
     density = ca.Function("density", [s, stiffness], [energy, ca.gradient(energy, s)])
+    rates = ca.Function(
+        "dissipation", [s, sd, stiffness], [dissipation, ca.gradient(dissipation, sd)]
+    )
+    angles = (
+        bending(INPLANE, 1, -1) if nv else None,
+        bending(OUTOFPLANE, 1, -1) if nw else None,
+    )
     return PointKinematics(
         rule,
         tuple(kinematic),
@@ -172,6 +182,8 @@ def point_kinematics(kinematics: str, na: int, nv: int, nw: int) -> PointKinemat
         tuple(strain),
         density,
         (na, nv, nw),
+        rates,
+        angles if kinematics == "exact" else None,
     )
 
 
@@ -188,8 +200,8 @@ class _Axis:
     accelerations: list
 
 
-def _field_values(f: PointField, groups: list, L):
-    return L**f.power * ca.mtimes(ca.DM(f.table), groups[f.group])
+def _field_values(f: PointField, groups: list, L, at_tip: bool = False):
+    return L**f.power * ca.mtimes(ca.DM(f.tip[None, :] if at_tip else f.table), groups[f.group])
 
 
 def _axis(
@@ -200,17 +212,22 @@ def _axis(
     R,
     jacobian_groups: tuple[int, ...] = (),
     qdd: list | None = None,
+    at_tip: bool = False,
 ) -> _Axis:
-    """The points' kinematics for coordinate groups ``q`` = (qa, qv, qw), SX or MX."""
+    """The points' kinematics for coordinate groups ``q`` = (qa, qv, qw), SX or MX;
+    ``at_tip``: those of the free end ξ = 1 alone (one row: the integral over the whole
+    beam)."""
     cls = ca.MX if isinstance(L, ca.MX) else ca.SX
     N = kin.size
-    running = ca.DM(kin.rule.running)
+    rows = 1 if at_tip else N
+    running = ca.DM(kin.rule.w).T if at_tip else ca.DM(kin.rule.running)
     z = ca.horzcat(*[_field_values(f, q, L) for f in kin.kinematic]).T
     zd = ca.horzcat(*[_field_values(f, qd, L) for f in kin.kinematic]).T
     part, jacobian, second = kin.point.map(N)(z, zd)
     zdd = None if qdd is None else ca.horzcat(*[_field_values(f, qdd, L) for f in kin.kinematic]).T
     k = len(kin.kinematic)
-    offsets = [R + (L * ca.DM(kin.rule.xi) if kin.offset_x_along else 0), 0, 0]
+    along_x = L * (1.0 if at_tip else ca.DM(kin.rule.xi))
+    offsets = [R + (along_x if kin.offset_x_along else 0), 0, 0]
     axis = _Axis([], [], [], [], [])
     columns = [kin.counts[g] for g in jacobian_groups]
     for c in range(3):
@@ -234,25 +251,26 @@ def _axis(
                 axis.jacobians.append(L * ca.mtimes(running, ca.horzcat(*blocks)))
         elif kin.direct[c] is not None:
             f = kin.direct[c]
-            axis.positions.append(_field_values(f, q, L) + offsets[c])
-            axis.velocities.append(_field_values(f, qd, L))
-            axis.loads.append(cls(N, 1))
+            axis.positions.append(_field_values(f, q, L, at_tip) + offsets[c])
+            axis.velocities.append(_field_values(f, qd, L, at_tip))
+            axis.loads.append(cls(rows, 1))
             if zdd is not None:
-                axis.accelerations.append(_field_values(f, qdd, L))
+                axis.accelerations.append(_field_values(f, qdd, L, at_tip))
+            table = ca.DM(f.tip[None, :] if at_tip else f.table)
             blocks = [
-                L**f.power * ca.DM(f.table) if g == f.group else cls(N, count)
+                L**f.power * table if g == f.group else cls(rows, count)
                 for g, count in zip(jacobian_groups, columns, strict=True)
             ]
             if blocks:
                 axis.jacobians.append(ca.horzcat(*blocks))
         else:
-            axis.positions.append(cls(N, 1) + offsets[c])
-            axis.velocities.append(cls(N, 1))
-            axis.loads.append(cls(N, 1))
+            axis.positions.append(cls(rows, 1) + offsets[c])
+            axis.velocities.append(cls(rows, 1))
+            axis.loads.append(cls(rows, 1))
             if zdd is not None:
-                axis.accelerations.append(cls(N, 1))
+                axis.accelerations.append(cls(rows, 1))
             if columns:
-                axis.jacobians.append(cls(N, sum(columns)))
+                axis.jacobians.append(cls(rows, sum(columns)))
     return axis
 
 
@@ -266,34 +284,76 @@ def _stiffness_at_points(kin: PointKinematics, parameters: dict, shapes) -> tupl
     return stiffness, masses
 
 
-def _strain_energy(kin: PointKinematics, q: list, L, stiffness) -> tuple:
-    """U and ∂U/∂q (per group, concatenated) from the strain fields at the points."""
-    s = ca.horzcat(*[_field_values(f, q, L) for f in kin.strain]).T
-    energy, gradient = kin.density.map(kin.size)(s, stiffness)
+def _integral(kin: PointKinematics, density: ca.Function, groups: list, L, stiffness) -> tuple:
+    """L Σₙ wₙ g(ξₙ) of a ``density`` g (:class:`PointKinematics`' ``density`` of the strain
+    fields of q, or ``dissipation`` of those of q and q̇: ``groups`` = [q] or [q, q̇]) and
+    its gradient in the coordinates of the last of ``groups`` (per group, concatenated)."""
+    fields = [ca.horzcat(*[_field_values(f, g, L) for f in kin.strain]).T for g in groups]
+    values, gradient = density.map(kin.size)(*fields, stiffness)
     weights = ca.DM(kin.rule.w)
     parts = [ca.DM.zeros(count, 1) for count in kin.counts]
     for i, f in enumerate(kin.strain):
         parts[f.group] = parts[f.group] + L ** (f.power + 1) * ca.mtimes(
             ca.DM(f.table).T, weights * gradient[i, :].T
         )
-    return L * ca.mtimes(energy, weights), ca.vertcat(*parts)
+    return L * ca.mtimes(values, weights), ca.vertcat(*parts)
+
+
+def _strain_energy(kin: PointKinematics, q: list, L, stiffness) -> tuple:
+    """U and ∂U/∂q (per group, concatenated) from the strain fields at the points."""
+    return _integral(kin, kin.density, [q], L, stiffness)
 
 
 def _tip(kin: PointKinematics, q: list, L, R) -> list:
     """The hub-frame position of the free end, SX or MX."""
-    along = ca.DM(kin.rule.w).T
-    z = ca.horzcat(*[_field_values(f, q, L) for f in kin.kinematic]).T
-    part = kin.point.map(kin.size)(z, z)[0]
-    tip = []
-    for k in range(3):
-        value = R + (L if kin.offset_x_along else 0) if k == 0 else 0
-        if kin.integrated[k]:
-            value = value + L * ca.mtimes(along, part[k, :].T)
-        elif kin.direct[k] is not None:
-            f = kin.direct[k]
-            value = value + L**f.power * ca.dot(ca.DM(f.tip), q[f.group])
-        tip.append(value)
-    return tip
+    return _axis(kin, q, q, L, R, at_tip=True).positions
+
+
+def _tip_angles(kin: PointKinematics, q: list, L):
+    """(ψ, θ) at the free end from the fields :class:`PointKinematics` names for them (an
+    angle the model does not have is an exact zero), SX or MX."""
+    assert kin.tip_angles is not None
+    return ca.vertcat(
+        *[0 if f is None else _field_values(f, q, L, at_tip=True) for f in kin.tip_angles]
+    )
+
+
+@dataclass
+class _TipMotion:
+    """The free end's coordinates y = (P, ψ, θ) (5, MX), ẏ, ∂y/∂q (5 × n), (d/dt ∂y/∂q) q̇
+    and, if q̈ was given, ÿ."""
+
+    y: ca.MX
+    rate: ca.MX
+    jacobian: ca.MX
+    load: ca.MX
+    acceleration: ca.MX | None
+
+
+def _tip_motion(kin: PointKinematics, q: list, qd: list, L, R, qdd: list | None = None):
+    """:class:`_TipMotion` of the free end (the angles are linear in q)."""
+    groups = (AXIAL, INPLANE, OUTOFPLANE)
+    tip = _axis(kin, q, qd, L, R, groups, qdd, at_tip=True)
+    assert kin.tip_angles is not None
+    rows = [
+        ca.horzcat(*[
+            L**f.power * ca.DM(f.tip[None, :]) if f is not None and g == f.group
+            else ca.MX(1, count) for g, count in zip(groups, kin.counts, strict=True)
+        ])
+        for f in kin.tip_angles
+    ]  # fmt: skip
+    load = ca.vertcat(*tip.loads, 0, 0)
+    acceleration = None
+    if qdd is not None:
+        accelerations = [tip.accelerations[k] + tip.loads[k] for k in range(3)]
+        acceleration = ca.vertcat(*accelerations, _tip_angles(kin, qdd, L))
+    return _TipMotion(
+        ca.vertcat(*tip.positions, _tip_angles(kin, q, L)),
+        ca.vertcat(*tip.velocities, _tip_angles(kin, qd, L)),
+        ca.vertcat(*tip.jacobians, *rows),
+        load,
+        acceleration,
+    )
 
 
 def _cross(a: list, b: list) -> list:
@@ -340,7 +400,7 @@ def pointwise_energies(
     kinetic = 0.5 * ca.dot(masses, sum(vk * vk for vk in velocity))
     first_moment = ca.vertcat(*[ca.dot(masses, pk) for pk in axis.positions])
     strain_energy, _ = _strain_energy(kin, q, L, stiffness)
-
+    dissipation, _ = _integral(kin, kin.dissipation, [q, qd], L, stiffness)
     return BeamEnergies(
         kinetic=kinetic,
         strain=strain_energy,
@@ -349,6 +409,8 @@ def pointwise_energies(
         first_moment=first_moment,
         tip=ca.vertcat(*_tip(kin, q, L, R)),
         points=kin,
+        tip_angles=None if kin.tip_angles is None else _tip_angles(kin, q, L),
+        dissipation=dissipation,
     )
 
 
@@ -380,6 +442,8 @@ def point_mechanics(
     alpha: list,
     accel: list,
     free_hub: ca.MX | None = None,
+    body: TipSymbols | None = None,
+    eta: ca.MX | None = None,
 ) -> tuple[ca.MX, ca.MX]:
     """Lagrange's equations M Q̈ = f of the mass points, as MX.
 
@@ -389,6 +453,11 @@ def point_mechanics(
     ``accel`` are 3-lists of the given hub motion. ``free_hub = J``: the spin is a
     coordinate (Q = (θ, q), ω = (0, 0, θ̇) given in ``omega``, planar), whose row is the
     balance of angular momentum of beam and hub without the applied torque.
+
+    ``body``: a rigid body at the tip (its parameters as MX), whose equations in the tip's
+    coordinates (:func:`fmubeam.model.tip.body_equations`) reach Q through the Jacobian of
+    y = (P, ψ, θ); ``eta``: Kelvin–Voigt damping, the force −η ∂D/∂q̇ of the dissipation
+    D = ½ Σₙ L wₙ (EI κ̇² + EI_w κ̇_w²) of the curvatures of U.
     """
     counts = np.cumsum([0, *kin.counts])
     groups = [q[counts[g] : counts[g + 1]] for g in range(3)]
@@ -410,14 +479,34 @@ def point_mechanics(
     for g, load in zip(axis.jacobians, loads, strict=True):
         mass += ca.mtimes(g.T, weights * g)
         force -= ca.mtimes(g.T, masses * load)
-    if free_hub is None:
+    if eta is not None:
+        force -= eta * _integral(kin, kin.dissipation, [groups, rates], L, stiffness)[1]
+    if free_hub is not None:
+        arm = [-axis.positions[1], axis.positions[0]]  # ∂p/∂θ = e_z × p (planar)
+        coupling = sum(
+            ca.mtimes(g.T, masses * a) for g, a in zip(axis.jacobians[:2], arm, strict=True)
+        )
+        hub_mass = free_hub + ca.dot(masses, arm[0] ** 2 + arm[1] ** 2)
+        hub_force = -ca.dot(masses, arm[0] * loads[0] + arm[1] * loads[1])
+        mass = ca.vertcat(ca.horzcat(hub_mass, coupling.T), ca.horzcat(coupling, mass))
+        force = ca.vertcat(hub_force, force)
+    if body is None:
         return mass, force
-    arm = [-axis.positions[1], axis.positions[0]]  # ∂p/∂θ = e_z × p (planar)
-    coupling = sum(ca.mtimes(g.T, masses * a) for g, a in zip(axis.jacobians[:2], arm, strict=True))
-    hub_mass = free_hub + ca.dot(masses, arm[0] ** 2 + arm[1] ** 2)
-    hub_force = -ca.dot(masses, arm[0] * loads[0] + arm[1] * loads[1])
-    full_mass = ca.vertcat(ca.horzcat(hub_mass, coupling.T), ca.horzcat(coupling, mass))
-    return full_mass, ca.vertcat(hub_force, force)
+    tip = _tip_motion(kin, groups, rates, L, R)
+    body_mass, b = body_equations()(
+        tip.y, tip.rate, ca.vertcat(*omega), ca.vertcat(*accel), body.mass, body.offset,
+        body.inertia,
+    )  # fmt: skip
+    if free_hub is None:  # ṙ = (ÿ, α) = Z q̈ + (h, α)
+        Z, offset = ca.vertcat(tip.jacobian, ca.MX(3, n)), ca.vertcat(tip.load, *alpha)
+    else:  # ṙ = (ÿ, 0, 0, θ̈) = Z Q̈ + (h, 0)
+        spin = ca.MX(8, 1)
+        spin[7] = 1
+        Z = ca.horzcat(spin, ca.vertcat(tip.jacobian, ca.MX(3, n)))
+        offset = ca.vertcat(tip.load, ca.MX(3, 1))
+    return mass + ca.mtimes(Z.T, ca.mtimes(body_mass, Z)), force - ca.mtimes(
+        Z.T, ca.mtimes(body_mass, offset) + b
+    )
 
 
 def point_outputs(
@@ -430,10 +519,14 @@ def point_outputs(
     omega: list,
     alpha: list,
     accel: list,
+    body: TipSymbols | None = None,
 ) -> dict[str, list | ca.MX]:
     """What the outputs are made of, as MX: the tip position, T and U of the beam, its
     angular momentum H = Σ m p × (ṗ + ω × p) and the force Σ m a and moment Σ m p × a
-    of the points' inertial accelerations a (the load the beam needs, about the origin)."""
+    of the points' inertial accelerations a (the load the beam needs, about the origin),
+    its mass, first moment Σ m p and linear momentum Σ m (ṗ + ω × p) (3-vectors); with a
+    ``body`` at the tip its shares of all but the tip and U added
+    (:func:`fmubeam.model.tip.body_kinetics`)."""
     counts = np.cumsum([0, *kin.counts])
     groups = [q[counts[g] : counts[g + 1]] for g in range(3)]
     rates = [qd[counts[g] : counts[g + 1]] for g in range(3)]
@@ -455,14 +548,29 @@ def point_outputs(
     moment = _cross(p, acceleration)
     momentum = _cross(p, velocity)
     strain, _ = _strain_energy(kin, groups, L, stiffness)
-    return {
-        "tip": _tip(kin, groups, L, R),
+
+    def total(values: list) -> ca.MX:
+        return ca.vertcat(*[ca.dot(masses, v) for v in values])
+
+    made = {
         "kinetic": 0.5 * ca.dot(masses, sum(v * v for v in velocity)),
-        "strain": strain,
-        "H": [ca.dot(masses, h) for h in momentum],
-        "force": [ca.dot(masses, a) for a in acceleration],
-        "moment": [ca.dot(masses, m) for m in moment],
+        "H": total(momentum),
+        "first_moment": total(p),
+        "linear_momentum": total(velocity),
+        "force": total(acceleration),
+        "moment": total(moment),
     }
+    mass = ca.sum1(masses)
+    if body is not None:
+        tip = _tip_motion(kin, groups, rates, L, R, accelerations)
+        shares = body_kinetics()(
+            tip.y, tip.rate, tip.acceleration, *(ca.vertcat(*v) for v in (omega, alpha, accel)),
+            body.mass, body.offset, body.inertia,
+        )  # fmt: skip
+        for name, share in zip(made, shares, strict=True):
+            made[name] = made[name] + share
+        mass = mass + body.mass
+    return {"tip": _tip(kin, groups, L, R), "strain": strain, "mass": mass, **made}
 
 
 def axial_stiffness(kin: PointKinematics, EA, L, ea_shape: tuple[float, ...]):

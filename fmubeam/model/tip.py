@@ -34,6 +34,7 @@ import math
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache
 
 import casadi as ca
 
@@ -150,3 +151,68 @@ def tip_body_terms(
         translation=ca.cse(truncated(body.mass * ca.dot(accel, centre), q, qd, order)),
         first_moment=body.mass * centre,
     )
+
+
+# -- the body in the coordinates of the tip (for beams whose equations are not derived by
+# differentiating one SX kinetic energy: the mass points of fmubeam.model.pointwise) ------
+
+
+@cache
+def body_equations() -> ca.Function:
+    """The body's Lagrange equations in the tip's own coordinates y = (P, ψ, θ), untruncated.
+
+    With the rates r = (ẏ, ω), T(y, r) and the potential V = m a_O·p_c of
+    :func:`tip_body_terms`, the equations are E = M ṙ + b with M = ∂²T/∂r² (8×8) and
+    b = (∂²T/∂r∂y) ẏ − (∂(T − V)/∂y, 0): the rows of ẏ are Lagrange's equations in y, those
+    of ω (the spin ω₃ of a free hub, whose T has no angle) d/dt ∂T/∂ω. A beam whose tip
+    moves as y = Y(q) gets (∂Y/∂q)ᵀ of the y rows: Lagrange's equations are covariant
+    under y = Y(q), so the chain rule through q needs no second derivative of T.
+    (y, ẏ, ω, a_O, m, e, J) → (M, b).
+    """
+    y, yd, omega, accel, mass, offset, inertia = _body_symbols()
+    terms = tip_body_terms(
+        TipSymbols(mass, offset, inertia), y[:3], y[3:], omega, accel, y, yd, None
+    )
+    rates = ca.vertcat(yd, omega)
+    momentum = ca.gradient(terms.kinetic, rates)
+    lagrangian = ca.gradient(terms.kinetic - terms.translation, y)
+    b = ca.jtimes(momentum, y, yd) - ca.vertcat(lagrangian, ca.SX.zeros(3))
+    return ca.Function(
+        "tip_body", [y, yd, omega, accel, mass, offset, inertia],
+        [ca.jacobian(momentum, rates), b],
+    )  # fmt: skip
+
+
+@cache
+def body_kinetics() -> ca.Function:
+    """What the body adds to the outputs, untruncated, in the tip's coordinates y = (P, ψ, θ):
+    (y, ẏ, ÿ, ω, α, a_O, m, e, J) → (T, H = ∂T/∂ω, first moment S = m p_c, linear momentum
+    Ṡ + ω × S, the force m a_c and the moment Ḣ + ω × H + S × a_O the body needs, about
+    the origin, hub frame; a_c = p̈_c + 2ω × ṗ_c + α × p_c + ω × (ω × p_c) + a_O)."""
+    y, yd, omega, accel, mass, offset, inertia = _body_symbols()
+    ydd, alpha = ca.SX.sym("ydd", 5), ca.SX.sym("alpha", 3)
+    terms = tip_body_terms(
+        TipSymbols(mass, offset, inertia), y[:3], y[3:], omega, accel, y, yd, None
+    )
+    momentum = ca.gradient(terms.kinetic, omega)
+    first = terms.first_moment
+    first_rate = ca.jtimes(first, y, yd)
+    first_acceleration = ca.jtimes(first, y, ydd) + ca.jtimes(first_rate, y, yd)
+    force = (
+        mass * accel + first_acceleration + 2 * ca.cross(omega, first_rate)
+        + ca.cross(alpha, first) + ca.cross(omega, ca.cross(omega, first))
+    )  # fmt: skip
+    rate = ca.jtimes(momentum, y, yd) + ca.jtimes(momentum, yd, ydd)
+    rate += ca.jtimes(momentum, omega, alpha)
+    moment = rate + ca.cross(omega, momentum) + ca.cross(first, accel)
+    return ca.Function(
+        "tip_body_kinetics", [y, yd, ydd, omega, alpha, accel, mass, offset, inertia],
+        [terms.kinetic, momentum, first, first_rate + ca.cross(omega, first), force, moment],
+    )  # fmt: skip
+
+
+def _body_symbols() -> tuple[ca.SX, ...]:
+    """y, ẏ, ω, a_O, m, e, J of :func:`body_equations` and :func:`body_kinetics`."""
+    names = (("y", 5), ("yd", 5), ("omega", 3), ("accel", 3), ("mass", 1), ("offset", 3),
+             ("inertia", 3))  # fmt: skip
+    return tuple(ca.SX.sym(name, size) for name, size in names)
