@@ -188,7 +188,8 @@ def test_appendage_parameters_are_rejected_with_a_clear_message() -> None:
 @pytest.mark.parametrize("key", APPENDAGE_KEYS)
 def test_first_frequency_with_a_tip_mass_solves_the_frequency_equation(key: str) -> None:
     """1 + cos βL cosh βL + μβL (cos βL sinh βL − sin βL cosh βL) = 0 with μ = m/(ρA L); the
-    assumed modes satisfy no tip condition, so they converge to it from above."""
+    assumed modes satisfy no tip condition, so they converge to it from above (``exact``'s
+    bending basis holds the deflections under tip loads: 8.1e-12 measured with six)."""
     mu = TIP_MASS / (RHOA * L)
 
     def equation(beta_l: float) -> float:
@@ -200,21 +201,22 @@ def test_first_frequency_with_a_tip_mass_solves_the_frequency_equation(key: str)
     assert expected == pytest.approx(first_frequency(TIP_MASS), rel=1e-12)
     model = build_model(key, hub=AT_REST, modes=Modes(inplane=6, axial=2), tip=TipBody(TIP_MASS))
     first = natural_frequencies(model, parameters=nominal(key))[0]
-    assert 0 < first / expected - 1 < 1e-4  # 4.3e-5 measured with six modes
+    assert 0 < first / expected - 1 < (1e-9 if key == "exact" else 1e-4)  # 4.3e-5: six modes
 
 
 @pytest.mark.parametrize("key", ["kane", "nonlinear", "banerjee", "exact"])
 def test_first_frequencies_with_offset_and_rotary_inertia_in_both_planes(key: str) -> None:
     """A body with its centre of mass 0.5 m beyond the tip and 5 kg·m² about it, in the
     plane of spin (J₃) and out of it (J₂): both first frequencies solve the tip-body
-    frequency equation; a moment at the tip converges more slowly (3.4e-4 measured)."""
+    frequency equation; a moment at the tip converges more slowly (3.4e-4 measured; exact
+    1.4e-11, its basis holds the tip loads' deflections)."""
     offset, inertia = 0.5, 5.0
     body = TipBody(TIP_MASS, offset=(offset, 0.0, 0.0), inertia=(1.0, inertia, inertia))
     model = build_model(key, hub=AT_REST, modes=Modes(inplane=6, outofplane=6, axial=2), tip=body)
     frequencies = natural_frequencies(model, parameters=nominal(key))
     expected = first_frequency(TIP_MASS, offset, inertia)
     for plane in (0, 1):
-        assert 0 < frequencies[plane] / expected - 1 < 5e-4
+        assert 0 < frequencies[plane] / expected - 1 < (1e-9 if key == "exact" else 5e-4)
 
 
 @pytest.mark.parametrize("key", APPENDAGE_KEYS)
@@ -232,7 +234,8 @@ def test_static_deflection_with_a_tip_body_under_base_acceleration(key: str) -> 
     out = outputs_at(model, state, inputs, nominal(key))
     flexibility = RHOA * L**4 / (8 * EI) + TIP_MASS * L**3 / (3 * EI)
     flexibility += TIP_MASS * offset * L**2 / (2 * EI)
-    assert out["tip.v"] == pytest.approx(-a * flexibility, rel=5e-4)  # 2.2e-4 to 2.8e-4
+    rel = 1e-6 if key == "exact" else 5e-4  # 2.2e-4 to 2.8e-4 measured, exact 2.5e-7
+    assert out["tip.v"] == pytest.approx(-a * flexibility, rel=rel)
     assert out["root.force[2]"] == pytest.approx(-(RHOA * L + TIP_MASS) * a, rel=1e-12)
     moment = -(RHOA * L**2 / 2 + TIP_MASS * (L + offset)) * a
     assert out["root.moment[3]"] == pytest.approx(moment, rel=1e-6)
@@ -242,7 +245,8 @@ def test_static_deflection_with_a_tip_body_under_base_acceleration(key: str) -> 
 def test_a_lateral_offset_turns_an_axial_load_into_a_tip_moment(key: str) -> None:
     """An acceleration a along the beam pulls the body, e₂ off the axis, with −m a: a tip
     moment m a e₂ that bends the beam by v(L) = m a e₂ L²/(2EI) (modes converge like N⁻²
-    for a tip moment: 3.5e-3 with six)."""
+    for a tip moment: 3.5e-3 with six; exact, whose basis holds it, 2.8e-5: the axial load
+    on the beam's own mass, which the linear closed form leaves out)."""
     offset, a = 0.3, 1e-3
     body = TipBody(TIP_MASS, offset=(0.0, offset, 0.0))
     model = build_model(
@@ -257,7 +261,8 @@ def test_a_lateral_offset_turns_an_axial_load_into_a_tip_moment(key: str) -> Non
 def test_steady_spin_stretch_with_an_end_mass(key: str) -> None:
     """EA u'' = −ρΩ²(x + u), u(0) = 0, EA u'(L) = mΩ²(L + e₁ + u(L)): u = A sin kx − x with
     A = (EA + mΩ²e₁)/(EA k cos kL − mΩ² sin kL), k² = ρΩ²/EA. The tip tension needs a tip
-    strain, so a tip body takes the complete axial basis (rod modes: −3.1 %)."""
+    strain, so a tip body takes the complete axial basis (rod modes: −3.1 %), ``exact`` the
+    slopes of its shapes as strain functions."""
     offset = 0.5
     model = build_model(
         key,
@@ -265,7 +270,7 @@ def test_steady_spin_stretch_with_an_end_mass(key: str) -> None:
         modes=Modes(inplane=2, axial=4),
         tip=TipBody(TIP_MASS, offset=(offset, 0.0, 0.0)),
     )
-    assert model.summary.axial_basis == "complete"
+    assert model.summary.axial_basis == ("strain" if key == "exact" else "complete")
     for omega in (4.0, 10.0):
         parameters = {"hub.Omega": omega}
         out = outputs_at(model, equilibrium(model, parameters=parameters), None, parameters)
@@ -281,7 +286,7 @@ def test_rotating_frequencies_with_a_tip_body(key: str) -> None:
     the kinematics, the strain or the given axial load), and the spinning body's moments of
     inertia stiffen the out-of-plane tilt: the first chordwise and flapwise frequencies at
     steady spin match the rotating cantilever with that body (at most 8.5e-4 and 2.3e-4
-    measured with five bending modes and four axial)."""
+    measured with five bending modes and four axial; exact 3.6e-4 and 1.1e-5)."""
     mu, lam, inertia = 0.5, 6.0, (1.0, 4.0, 3.0)
     model = build_model(
         key,
@@ -442,7 +447,8 @@ def test_a_stiff_mounted_beam_puts_the_rigid_rod_loads_on_the_bus(key: str) -> N
     assert out["energy.kinetic"] == pytest.approx(rigid["energy"], rel=tolerance)
 
 
-def test_turning_the_mount_about_the_bus_z_axis_turns_the_loads() -> None:
+@pytest.mark.parametrize("key", ["kane", "exact"])
+def test_turning_the_mount_about_the_bus_z_axis_turns_the_loads(key: str) -> None:
     """The same beam state on a mount turned by 90° about the bus z axis (position, angles
     and the bus motion turned with it) puts the turned loads on the bus:
     (F₁, F₂, F₃) → (−F₂, F₁, F₃), likewise the moment; the beam's own outputs stay."""
@@ -453,7 +459,7 @@ def test_turning_the_mount_about_the_bus_z_axis_turns_the_loads() -> None:
         position=tuple(quarter @ np.array(first.position)),
         angles=(first.angles[0], first.angles[1], first.angles[2] + math.pi / 2),
     )
-    models = [mounted_model("kane", m, body) for m in (first, turned)]
+    models = [mounted_model(key, m, body) for m in (first, turned)]
     motions = [BUS_MOTION, {name: quarter @ value for name, value in BUS_MOTION.items()}]
     rng = np.random.default_rng(5)
     state = rng.normal(scale=0.02, size=len(models[0].states))
@@ -604,16 +610,17 @@ def test_the_reference_refuses_an_appendage_it_does_not_model() -> None:
         simulate_reference(KANE.with_values(tip=TipBody(1.0)), HubMotion(), t_end=0.1)
 
 
-def test_fixed_appendage_parameters_fold_into_the_same_equations() -> None:
+@pytest.mark.parametrize("key", ["kane", "exact"])
+def test_fixed_appendage_parameters_fold_into_the_same_equations(key: str) -> None:
     """Fixing the mount's and body's parameters folds their values into the code (they are
     no longer parameters) and changes no output."""
     body = TipBody(2.0, offset=(0.2, 0.1, -0.1), inertia=(0.3, 0.5, 0.4))
     mount = Mount(position=(0.4, 0.1, -0.2), angles=(0.3, 0.2, -0.5))
-    free = mounted_model("kane", mount, body)
+    free = mounted_model(key, mount, body)
     names = ["mount.angle[3]", "mount.position[1]", "tip.mass", "tip.inertia[2]"]
     starts = {v.name: v.start for v in free.parameters}
     folded = build_model(
-        "kane",
+        key,
         hub=HubMotion(kind="input3d"),
         modes=Modes(inplane=3, outofplane=3, axial=2),
         tip=body,
@@ -627,6 +634,10 @@ def test_fixed_appendage_parameters_fold_into_the_same_equations() -> None:
         assert value == pytest.approx(outputs_at(free, state, inputs)[name], rel=1e-12, abs=1e-13)
 
 
-def test_exact_refuses_an_appendage_with_a_clear_message() -> None:
-    with pytest.raises(ValueError, match="cannot carry a tip body, damping or a mount"):
-        build_model("exact", tip=TipBody(1.0))
+def test_df1_mass_points_refuse_an_appendage_with_a_clear_message() -> None:
+    """The DF-1 kinematics at mass points have no tip angles: asked for explicitly, their
+    strain basis refuses a tip body, damping or a mount and names what is allowed."""
+    for appendage in ({"tip": TipBody(1.0)}, {"damping": Damping(0.01)}):
+        with pytest.raises(ValueError, match="cannot carry a tip body, damping or a mount") as e:
+            build_model("nonlinear", modes=Modes(axial_basis="strain"), **appendage)
+        assert "formulation exact" in str(e.value) and '"complete"' in str(e.value)

@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from fmubeam.model import formulations
 from fmubeam.model.modes import STATIC_LOAD_SHAPES, corrected_bending_shapes, default_quadrature
 from fmubeam.model.points import point_rule
 from fmubeam.model.pointwise import KINEMATICS, point_mechanics, pointwise_energies
@@ -58,7 +59,7 @@ def test_point_mechanics_are_lagrange_equations_of_the_kinetic_energy(
 ) -> None:
     """M and f in d'Alembert's form (MX) equal those CasADi derives from T and U (SX); with
     ``appended`` a body at the tip (offset and inertia on every axis: T of
-    :func:`fmubeam.model.tip.tip_body_terms`, untruncated) and Kelvin–Voigt damping (the
+    :func:`fmubeam.model.tip.tip_body_terms` at exact's order) and Kelvin–Voigt damping (the
     force −η ∂D/∂q̇ of the energies' dissipation function)."""
     c = _symbols(2, 3, 2 if hub == "prescribed3d" else 0)
     par = _parameters()
@@ -68,12 +69,13 @@ def test_point_mechanics_are_lagrange_equations_of_the_kinetic_energy(
     if free:
         omega, alpha, accel = ca.vertcat(0, 0, theta_d), ca.SX.zeros(3), ca.SX.zeros(3)
     shapes = ((1.0, -0.3), (1.0, 0.2), (1.0,))
-    energies = pointwise_energies(kinematics, c, par, shapes, omega, accel)
+    energies = pointwise_energies(kinematics, c, par, shapes, omega, accel, tip_loaded=appended)
     q, qd = c.q, c.qd
     kinetic, potential = energies.kinetic, energies.strain + energies.translation
     if appended:
         body = TipSymbols(par["m"], par["e"], par["I"])
-        terms = tip_body_terms(body, energies.tip, energies.tip_angles, omega, accel, q, qd, None)
+        order = formulations.get("exact").body_kinetic_order  # None: untruncated
+        terms = tip_body_terms(body, energies.tip, energies.tip_angles, omega, accel, q, qd, order)
         kinetic, potential = kinetic + terms.kinetic, potential + terms.translation
     if free:
         Q, Qd = ca.vertcat(ca.SX.sym("theta"), q), ca.vertcat(theta_d, qd)

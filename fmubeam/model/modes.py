@@ -68,7 +68,12 @@ STATIC_LOAD_SHAPES = (
 )
 
 
-def corrected_bending_shapes(count: int, xi: np.ndarray) -> np.ndarray:
+# The static deflections under a force and a moment at the tip, ξ²(3 − ξ)/6 and ξ²/2 (up to
+# scale): what a body at the tip loads the beam with.
+TIP_LOAD_SHAPES = ((0.0, 0.0, 3.0, -1.0), (0.0, 0.0, 1.0))
+
+
+def corrected_bending_shapes(count: int, xi: np.ndarray, tip_loads: bool = False) -> np.ndarray:
     """Clamped-free modes with static-load corrections: array (4, count, len(xi)).
 
     For ``count`` >= 3 the last two functions are the static deflections under a uniform
@@ -77,17 +82,23 @@ def corrected_bending_shapes(count: int, xi: np.ndarray) -> np.ndarray:
     modes are), positive at the tip. The mode series of a deflection under a distributed
     load converges only like n⁻⁴ (its fourth derivative at the root does not vanish, so the
     boundary terms of the modes' expansion do not); the two load shapes supply what it
-    misses. Fewer than three functions are modes only.
+    misses. Fewer than three functions are modes only. ``tip_loads`` (a beam carrying a
+    body at its tip) and ``count`` >= 4: the last four are the deflections under a tip
+    force and a tip moment (:data:`TIP_LOAD_SHAPES`) and the two distributed loads, which
+    together span the polynomials ξ², …, ξ⁵.
     """
     xi = np.asarray(xi, dtype=float)
-    n_modes = count if count < 3 else count - 2
-    shapes = bending_shapes(n_modes, xi)
+    loads = STATIC_LOAD_SHAPES
+    if tip_loads and count >= 4:
+        loads = TIP_LOAD_SHAPES + STATIC_LOAD_SHAPES
+    n_modes = count if count < 3 else count - len(loads)
+    shapes = bending_shapes(max(n_modes, 1), xi)[:, :n_modes]
     if count < 3:
         return shapes
     quad = default_quadrature()
-    previous_q = list(bending_shapes(n_modes, quad.xi)[0])  # on the fine rule, for projections
+    previous_q = list(bending_shapes(max(n_modes, 1), quad.xi)[0][:n_modes])  # for projections
     previous = [shapes[:, j] for j in range(n_modes)]  # (4, points) each
-    for coefficients in STATIC_LOAD_SHAPES:
+    for coefficients in loads:
         polynomial = np.polynomial.Polynomial(coefficients)
         values = np.stack([polynomial.deriv(k)(xi) for k in range(4)])
         values_q = polynomial(quad.xi)

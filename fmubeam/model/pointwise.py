@@ -88,18 +88,31 @@ def _ratio_minus_one(x):
 
 
 @cache
-def point_kinematics(kinematics: str, na: int, nv: int, nw: int) -> PointKinematics:
+def point_kinematics(
+    kinematics: str, na: int, nv: int, nw: int, tip_loaded: bool = False
+) -> PointKinematics:
     """The description of one of :data:`KINEMATICS` with na axial, nv in-plane and nw
-    out-of-plane functions."""
+    out-of-plane functions. ``tip_loaded``: the beam carries a body at its tip, which pulls
+    on it and bends it there; then the exact kinematics take the tip loads' deflections into
+    their bending basis (``corrected_bending_shapes(..., tip_loads=True)``) and the slopes of
+    the complete axial shapes sin(iπξ/2) as strain functions, some of which do not vanish at
+    the tip, so the tip's tension has a strain to stretch."""
     if kinematics not in KINEMATICS:
         raise ValueError(f"unknown kinematics {kinematics!r}; allowed: {', '.join(KINEMATICS)}")
     nb = max(nv, nw)
     rule = point_rule(points_for(nb, kinematics))
     one = np.array([1.0])
-    family = corrected_bending_shapes if kinematics == "exact" else bending_shapes
+    loaded = tip_loaded and kinematics == "exact"
+
+    def family(count: int, xi: np.ndarray) -> np.ndarray:
+        if kinematics != "exact":
+            return bending_shapes(count, xi)
+        return corrected_bending_shapes(count, xi, tip_loads=loaded)
+
     phi, phi_tip = family(max(nb, 1), rule.xi), family(max(nb, 1), one)[:, :, 0]
-    chi = axial_shapes(max(na, 1), rule.xi, "rod")[1]
-    chi_tip = axial_shapes(max(na, 1), one, "rod")[1][:, 0]
+    axial = "complete" if loaded else "rod"
+    chi = axial_shapes(max(na, 1), rule.xi, axial)[1]
+    chi_tip = axial_shapes(max(na, 1), one, axial)[1][:, 0]
 
     def bending(group: int, derivative: int, power: int) -> PointField:
         n = nv if group == INPLANE else nw
@@ -381,15 +394,17 @@ def pointwise_energies(
     shapes: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]],
     omega: ca.SX,
     accel: ca.SX,
+    tip_loaded: bool = False,
 ) -> BeamEnergies:
     """Energies, first moment and tip of the beam for one of :data:`KINEMATICS`, as SX.
 
     ``parameters`` maps ``L``, ``R``, ``rhoA``, ``EA``, ``EI`` and (with out-of-plane
     bending) ``EI_w`` to their symbols; ``shapes`` are the polynomial coefficients of
-    ρA, EI and EA along ξ; ``omega`` and ``accel`` the hub rates and origin acceleration.
+    ρA, EI and EA along ξ; ``omega`` and ``accel`` the hub rates and origin acceleration;
+    ``tip_loaded`` as for :func:`point_kinematics`.
     """
     c = coordinates
-    kin = point_kinematics(kinematics, c.qa.numel(), c.qv.numel(), c.qw.numel())
+    kin = point_kinematics(kinematics, c.qa.numel(), c.qv.numel(), c.qw.numel(), tip_loaded)
     L, R = parameters["L"], parameters["R"]
     q, qd = [c.qa, c.qv, c.qw], [c.qda, c.qdv, c.qdw]
     axis = _axis(kin, q, qd, L, R)
@@ -427,6 +442,7 @@ def strain_basis_energies(kinematics: str) -> Callable[[BeamSymbols], BeamEnergi
             (beam.rhoA_shape, beam.EI_shape, beam.EA_shape),
             symbols.omega,
             symbols.accel,
+            beam.tip is not None and (beam.tip.mass > 0 or any(beam.tip.inertia)),
         )
 
     return energies
