@@ -518,8 +518,9 @@ inputs = { "hub.omega[3]" = 0.2, "hub.alpha[2]" = 0.01, "hub.accel[1]" = 0.05 }
 """
 
 
+@pytest.mark.parametrize("key", ["kane", "exact"])
 def test_a_scene_with_tip_damping_and_mount_gives_a_unit_that_matches_the_model(
-    tmp_path, fmu_cache_dir
+    tmp_path, fmu_cache_dir, key: str
 ) -> None:
     import os
 
@@ -528,19 +529,19 @@ def test_a_scene_with_tip_damping_and_mount_gives_a_unit_that_matches_the_model(
     from fmubeam.studies.scenes import build_scene_units, load_scene, simulate_scene
 
     path = tmp_path / "array.toml"
-    path.write_text(APPENDAGE_SCENE)
+    path.write_text(APPENDAGE_SCENE.replace('"kane"', f'"{key}"', 1))
     scene = load_scene(path)
     assert scene.beam.tip == TipBody(6.0, (0.2, 0.05, 0.0), (0.5, 2.0, 2.0))
     assert scene.beam.damping == Damping(eta=2 * 0.01 / 2.2)
     assert scene.hub.mount == Mount((1.0, 0.5, 0.0), (0.0, 0.0, math.pi / 2))
-    model = scene.model("kane")
+    model = scene.model(key)
     starts = {v.name: v.start for v in model.parameters}
     assert starts["tip.offset[2]"] == 0.05 and starts["mount.angle[3]"] == math.pi / 2
     assert starts["damping.eta"] == pytest.approx(2 * 0.01 / 2.2)
     units = build_scene_units(scene, cache_dir=os.environ.get("FMUBEAM_CACHE") or fmu_cache_dir)
-    assert validate_fmu(str(units["kane"].path)) == []
+    assert validate_fmu(str(units[key].path)) == []
     simulate_scene(scene, units)
-    unit = units["kane"].result
+    unit = units[key].result
     oracle = simulate_model(
         model,
         stop_time=3.0,

@@ -58,6 +58,23 @@ milliseconds (``benchmarks/README.md``). ``axial_field = "quasi_static"`` makes 
 algebraic unknowns solved inside the equations (:mod:`fmubeam.model.condensation`): an
 explicit, non-stiff ODE of the bending coordinates, for explicit solvers, at about ten
 times the cost of one right-hand side.
+
+A body at the tip, Kelvin–Voigt damping and a mount on a bus are carried by the mass points
+as well. The body sits at the exact tip position (the running integral at ξ = 1) with the
+exact tip angles ψ(L), θ(L) of the section-angle fields; its kinetic energy and the
+potential of the origin's acceleration on it are untruncated (``body_kinetic_order`` is
+None), and its Lagrange equations, derived by CasADi in the tip's coordinates (P, ψ, θ),
+reach q through their Jacobian (:func:`fmubeam.model.tip.body_equations`). With a body of
+some mass or inertia the last four bending functions (of four or more) are the static
+deflections under a tip force, a tip moment and the two distributed loads, and the strain
+functions are the slopes of sin(iπξ/2), some non-zero at the tip, where the body's tension
+acts: with six functions the first frequency of Kane's beam carrying half its own mass at
+the tip is within 8.1e-12 of the frequency equation (``tests/test_appendage.py``; six
+clamped-free modes in ``kane``: 4.3e-5). The damping acts on the rates of the curvatures of
+the bending energy, D = ½∫(EI_z (d/dt(cos θ ψ'))² + EI_y θ̇'²) dX, with the force −η ∂D/∂q̇,
+so that at rest every bending mode decays at ζω = ηω²/2 as in the modal formulations. A
+mount changes only the motion of the root the mass points see and the axes of the loads
+(:mod:`fmubeam.model.mount`).
 """
 
 from .base import Formulation, register
