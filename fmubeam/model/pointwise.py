@@ -42,6 +42,12 @@ equations of T are (``tests/test_pointwise.py`` checks them against CasADi's
 differentiation of T to round-off), but costs a few matrix products instead of several
 differentiations of T through W; as MX the generated code keeps those products as loops,
 so it stays small and compiles in seconds.
+
+A body at the tip and Kelvin–Voigt damping enter both evaluations with the exact
+kinematics, whose tip angles are fields of their own (the DF-1 kinematics have none): the
+body by its Lagrange equations in the tip's coordinates (P, ψ, θ)
+(:func:`fmubeam.model.tip.body_equations`) times the Jacobian of those coordinates, the
+damping by the gradient of the dissipation function of the curvatures of U.
 """
 
 from __future__ import annotations

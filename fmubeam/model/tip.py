@@ -80,11 +80,12 @@ class TipBody:
 
 @dataclass(frozen=True)
 class TipSymbols:
-    """The tip body's parameters in the equations (numbers where a model lacks one)."""
+    """The tip body's parameters in the equations (numbers where a model lacks one): SX, or
+    MX in the mass-point mechanics of :mod:`fmubeam.model.pointwise`."""
 
-    mass: ca.SX
-    offset: ca.SX  # 3
-    inertia: ca.SX  # 3
+    mass: ca.SX | ca.MX
+    offset: ca.SX | ca.MX  # 3
+    inertia: ca.SX | ca.MX  # 3
 
 
 @dataclass(frozen=True)
