@@ -11,9 +11,10 @@ the 3001 output times, against the converged reference shipped with the package
 (:func:`fmubeam.studies.reference.load_converged`; estimated tip errors below 1e-8 m).
 
 Axial fields: 3 functions (rod modes, or the rod-mode strain basis of ``exact``,
-``hanagud_sarkar`` and ``nonlinear``, condensed quasi-static); for comparison the modal
-DF-1 models as they were (4 complete-basis axial modes as states) at n = 4. ``exact`` is
-also run with its stretch as stiff states (Radau), to compare with the condensed stretch.
+``hanagud_sarkar`` and ``nonlinear``), as each formulation's default treats them: states,
+stiff ones for the strain basis (Radau). For comparison the modal DF-1 models as they were
+(4 complete-basis axial modes as states) at n = 4, and ``exact`` at n = 4, 6, 8 with its
+stretch condensed (``axial_field = "quasi_static"``: algebraic unknowns, DOPRI5).
 
     python benchmarks/accuracy.py [--quick] [--formulations ...] [--modes 2 4 ...]
 
@@ -106,8 +107,8 @@ def variants(
         if key == "exact":
             for n in (4, 6, 8):
                 if n in modes:
-                    stiff = Modes(inplane=n, axial=3, axial_field="dynamic")
-                    grid.append((key, "stretch as states", stiff))
+                    condensed = Modes(inplane=n, axial=3, axial_field="quasi_static")
+                    grid.append((key, "condensed quasi-static stretch", condensed))
     return grid
 
 
@@ -298,10 +299,10 @@ def write_floors(rows: list[Row], path: Path) -> None:
         "10 rad/s, Wu & Haug's at 4 and 10; T_s = 15 s, 0–30 s), solver tolerance 1e-10 so the",
         "error is the model's; largest |tip.v error| against the converged reference shipped",
         "with the package (estimated error ≤ 1e-8 m). Axial fields: 3 functions (strain",
-        "functions for `exact`, `hanagud_sarkar`, `nonlinear`, condensed for `exact`; the two",
-        "DF-1 rows were measured with the condensed field, which gives the same tip error as",
-        "their default, strain coordinates as states, to 2e-5 relative,",
-        "`benchmarks/cured_cost.py`; rod modes as states otherwise);",
+        "functions for `exact`, `hanagud_sarkar`, `nonlinear`, as states for `exact`, its",
+        "default, with Radau IIA; the two DF-1 rows were measured with the condensed field,",
+        "which gives the same tip error as their default, strain coordinates as states, to",
+        "2e-5 relative, `benchmarks/cured_cost.py`; rod modes as states otherwise);",
         "`likins`' nominal spin is the case's final spin.",
         'The floor is the error at the most modes measured (the number after "of");',
         "`conventional` diverges on every case (the spin passes its first bending frequency)",
@@ -342,7 +343,7 @@ def scene_unit_rows(cache: str | None) -> list[str]:
     lines = [
         f"The unit of `fmubeam build wu_haug_spinup --formulations exact` "
         f"({scene.modes.inplane} in-plane functions, {scene.modes.axial} axial strain functions, "
-        f"quasi-static; FMPy validation: {problems or 'no problems'}), "
+        f"{_axial_text(unit.model)}; FMPy validation: {problems or 'no problems'}), "
         "run with `spinup.Omega_s` set at run time:",
         "",
         "| solver settings | Ω_s = 4: max abs tip.v error (m) | CPU (s) | Ω_s = 10: error (m) "
@@ -367,8 +368,14 @@ def scene_unit_rows(cache: str | None) -> list[str]:
     return lines
 
 
+def _axial_text(model) -> str:
+    """How the model's axial coordinates move, as the tables name it."""
+    return "as states" if model.summary.axial_field == "dynamic" else "quasi-static"
+
+
 def free_hub_rows() -> list[str]:
-    """Energy and angular momentum after the torque is off, condensed axial fields."""
+    """Energy and angular momentum after the torque is off, each formulation's default
+    axial field (strain coordinates as states), integrated by IDAS at 1e-10."""
     from fmubeam.model.hub import kane_spinup
     from fmubeam.runtime.oracle import simulate_model
 
@@ -396,7 +403,7 @@ def free_hub_rows() -> list[str]:
         energy = (result["energy.kinetic"] + result["energy.strain"])[after]
         drift_h = np.max(np.abs(momentum - momentum[0])) / abs(momentum[0])
         drift_e = np.max(np.abs(energy - energy[0])) / abs(energy[0])
-        lines.append(f"| `{key}` | 6 + 3 quasi-static | {drift_h:.1e} | {drift_e:.1e} |")
+        lines.append(f"| `{key}` | 6 + 3 {_axial_text(model)} | {drift_h:.1e} | {drift_e:.1e} |")
     return lines
 
 
@@ -508,7 +515,7 @@ RADAU_UNITS = (
 
 
 def radau_cost_rows(repeats: int = 3) -> list[str]:
-    """The run cost of :func:`cost_rows` with Radau IIA for every unit (condensed or not):
+    """The run cost of :func:`cost_rows` with Radau IIA for every unit:
     the cheapest tolerance at solver error ≤ 1e-6 m on Wu & Haug's beam at 10 rad/s, least
     CPU of ``repeats`` runs of 30 s."""
     lines = [
@@ -560,7 +567,7 @@ def main() -> None:
     parser.add_argument(
         "--no-variants",
         action="store_true",
-        help="only the default discretisation (no locked modal DF-1, no stiff-stretch exact)",
+        help="only the default discretisation (no locked modal DF-1, no condensed exact)",
     )
     args = parser.parse_args()
     modes = tuple(args.modes) if args.modes else (QUICK_MODES if args.quick else MODES)
@@ -584,11 +591,13 @@ def main() -> None:
     extras: dict[str, list[str]] = {}
     if extras_path.exists():
         extras = json.loads(extras_path.read_text())
-    if not args.no_extras:
-        extras["The exact unit of the Wu & Haug scene"] = scene_unit_rows(args.cache)
-        extras["Free hub: conservation with the condensed axial fields"] = free_hub_rows()
-        extras["Build and run cost"] = cost_rows()
-        extras["Run cost with Radau for every unit"] = radau_cost_rows()
+    if not args.no_extras:  # all measured anew, so no section of an older run is left
+        extras = {
+            "The exact unit of the Wu & Haug scene": scene_unit_rows(args.cache),
+            "Free hub: conservation of H and T + U": free_hub_rows(),
+            "Build and run cost": cost_rows(),
+            "Run cost with Radau for every unit": radau_cost_rows(),
+        }
         extras_path.write_text(json.dumps(extras, indent=1))
     text = report(rows, modes, time.perf_counter() - started, extras)
     (args.docs / "accuracy.md").write_text(text + "\n", encoding="utf-8")
