@@ -31,6 +31,7 @@ import os
 import platform
 import time
 from dataclasses import asdict, dataclass
+from itertools import product
 from pathlib import Path
 
 import matplotlib
@@ -374,8 +375,9 @@ def _axial_text(model) -> str:
 
 
 def free_hub_rows() -> list[str]:
-    """Energy and angular momentum after the torque is off, each formulation's default
-    axial field (strain coordinates as states), integrated by IDAS at 1e-10."""
+    """Energy and angular momentum after the torque is off, with the strain coordinates as
+    states (the default) and condensed (their own inertia dropped), integrated by IDAS at
+    1e-10."""
     from fmubeam.model.hub import kane_spinup
     from fmubeam.runtime.oracle import simulate_model
 
@@ -383,12 +385,14 @@ def free_hub_rows() -> list[str]:
         "| formulation | modes | largest relative change of H after T_s | of T + U |",
         "|---|---|---:|---:|",
     ]
-    for key in ("exact", "hanagud_sarkar", "nonlinear"):
+    for key, field in product(
+        ("exact", "hanagud_sarkar", "nonlinear"), ("dynamic", "quasi_static")
+    ):
         model = build_model(
             key,
             "kane1987",
             HubMotion(kind="free", J=40.0),
-            Modes(inplane=6, axial=3),
+            Modes(inplane=6, axial=3, axial_field=field),
             outputs=["H", "energy.kinetic", "energy.strain"],
         )
 

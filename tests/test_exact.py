@@ -1,12 +1,15 @@
-"""The geometrically exact formulation and the condensed DF-1 formulations against the
+"""The geometrically exact formulation and the strain-basis DF-1 formulations against the
 converged geometrically exact reference shipped with the package
 (:func:`fmubeam.studies.reference.load_converged`, estimated tip errors below 1e-8 m).
+The models have their default axial field, strain coordinates as (stiff) states, unless a
+test builds another.
 
 Targets: ``exact`` within 1e-5 m in max |tip.v error| over 0–30 s; the error falls with the
-number of bending functions; its quasi-static stretch gives what the stiff stretch states
-give; ``hanagud_sarkar`` and ``nonlinear`` with 6 modes within 10 % of their own floor (the
-error left with 12 modes: their strain measure's, not the discretisation's); the shipped
-Wu & Haug scene builds a valid ``exact`` unit that meets the target at Ω_s = 4 and 10.
+number of bending functions; its condensed (quasi-static) stretch gives what the stiff
+stretch states give; ``hanagud_sarkar`` and ``nonlinear`` with 6 modes within 10 % of their
+own floor (the error left with 8 modes: their strain measure's, not the discretisation's);
+the shipped Wu & Haug scene builds a valid ``exact`` unit that meets the target at Ω_s = 4
+and 10.
 """
 
 from __future__ import annotations
@@ -70,8 +73,8 @@ def test_quasi_static_stretch_gives_what_the_stretch_states_give() -> None:
     """The condensed stretch (algebraic, axial inertia dropped) against the same model with
     the stretch as stiff states, over the spin-up peak of the hardest case, where the
     stretch moves the tip by about 3e-4 m."""
-    modes = Modes(inplane=4, axial=3)
-    condensed = run("exact", "wu_haug_10", modes, stop_time=10.0)
+    quasi_static = Modes(inplane=4, axial=3, axial_field="quasi_static")
+    condensed = run("exact", "wu_haug_10", quasi_static, stop_time=10.0)
     stiff = run("exact", "wu_haug_10", Modes(inplane=4, axial=3, axial_field="dynamic"), 10.0)
     assert np.max(np.abs(condensed["tip.v"] - stiff["tip.v"])) < 1e-6
     assert np.max(np.abs(condensed["tip.u"] - stiff["tip.u"])) < 1e-7
@@ -87,7 +90,7 @@ def df1_errors() -> dict[tuple[str, int], float]:
 
 
 @pytest.mark.parametrize("key", ["hanagud_sarkar", "nonlinear"])
-def test_condensed_df1_formulations_reach_their_floor_with_six_modes(key, df1_errors) -> None:
+def test_strain_basis_df1_formulations_reach_their_floor_with_six_modes(key, df1_errors) -> None:
     """No membrane locking: 6 modes are within 10 % of the error with many modes, and that
     floor is the strain measure's (about 7e-4 m on Kane's beam at 4 rad/s), not the 2e-3 m
     of the locked modal axial field. (Solver tolerance 1e-8: its error is far below 1e-5 of

@@ -44,10 +44,13 @@ and the equations of motion are the same Lagrange equations written for mass poi
 
 Measured against the converged reference shipped with the package (``docs/accuracy.md``,
 ``benchmarks/accuracy.py``: max |tip.v error| over 0–30 s, Kane's beam at Ω_s = 4, 6,
-10 rad/s and Wu & Haug's at 4, 10, solver tolerance 1e-10): at most 3.5e-6 m with 6
-bending functions and 3.1e-7 m with 8 (3 axial strain functions); with 4 functions the two
-10 rad/s cases stay at 4.1e-5 and 1.3e-4 m. tip.u is within 1.3e-6 m from 6 functions on,
-the error of the 3 axial strain functions.
+10 rad/s and Wu & Haug's at 4, 10; 3 axial strain functions as states, Radau IIA at
+1e-10): at most 1.3e-4 m with 4 bending functions (Wu & Haug's beam at 10 rad/s; 4.1e-5 m
+on Kane's at 10 rad/s, at most 9.1e-6 m on the other three cases), 3.5e-6 m with 6,
+2.9e-7 m with 8, 1.1e-7 m with 10 and 9.9e-8 m with 12. tip.u is within 1.0e-6 m from 6
+functions on, the error of the 3 axial strain functions. With the stretch condensed
+(below) tip.v is the same to two digits with 4 and 6 functions and 3.1e-7 m with 8, tip.u
+within 1.3e-6 m: the condensation drops the stretch's inertia.
 
 The stretch carries frequencies far above the bending ones (its first near
 (π/2)√(EA/ρA)/L, about 1000 rad/s on Wu & Haug's beam), so by default (``axial_field =
