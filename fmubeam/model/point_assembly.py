@@ -1,12 +1,14 @@
-"""The mechanics and outputs stage of a beam made of mass points, as MX.
+"""The mechanics and outputs stage of a beam made of mass points.
 
 When the energies stage gives the beam as mass points (``BeamEnergies.points``, the strain
 basis of :mod:`fmubeam.model.pointwise`), Lagrange's equations are not derived by
 differentiating the SX kinetic energy: :func:`fmubeam.model.pointwise.point_mechanics`
-writes the same equations in d'Alembert's form as an MX graph, whose generated code keeps
-the matrix products over the points as loops (units build in seconds instead of minutes).
-This module makes the typed :class:`~fmubeam.model.contract.Mechanics` from them, with the
-same named inputs, parameters and outputs as the SX path of :mod:`fmubeam.model.assembly`.
+writes the same equations in d'Alembert's form as an MX graph (matrix products over the
+points, loops in the generated code). This module makes the typed
+:class:`~fmubeam.model.contract.Mechanics` from them, with the same named inputs,
+parameters and outputs as the SX path of :mod:`fmubeam.model.assembly`, and
+:func:`expanded` turns the mechanics into straight-line SX code where that runs faster and
+still builds in seconds (the comment above it).
 """
 
 from __future__ import annotations
