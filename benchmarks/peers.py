@@ -62,7 +62,7 @@ from common import (
 
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.defaults import choose_solver
-from fmubeam.fmu.solver import SolverMethod, SolverSettings
+from fmubeam.fmu.solver import BY_NAME, SolverMethod, SolverSettings
 from fmubeam.model import formulations
 from fmubeam.model.assembly import build_model
 from fmubeam.model.hub import HubMotion
@@ -86,21 +86,28 @@ GOALS = {"Exudyn": 100.0, "CVODES": 2.0, "solve_ivp": 10.0}  # FMPy at least thi
 NONLINEAR_BEFORE_MS = 269.8  # results/solver_reuse_baseline.csv: nonlinear 4+4, FMPy, 1e-8
 
 
+def setting_label(settings: SolverSettings) -> str:
+    """A solver setting's name in the tables: "RK4 <substeps>" or "Radau5 <rtol>" (the unit's
+    default where the setting leaves it open)."""
+    if settings.method == SolverMethod.RK4:
+        return f"RK4 {settings.substeps or 1}"
+    rtol = settings.rtol if settings.rtol is not None else BY_NAME["solver.rtol"].start
+    return f"Radau5 {rtol:g}"
+
+
 def ladders(choice: SolverSettings) -> list[list[tuple[str, SolverSettings]]]:
     """The default solver and tighter settings of the same kind (Radau5 from rtol 1e-5, one
     step looser than its default); after an RK4 default also Radau5 (with an expensive
     right-hand side its long steps can be cheaper at the same error; a Radau5 default is
     not followed by RK4, which the stiffness that made it the default holds to tiny
     steps)."""
-    radau = [(f"Radau5 {r:g}", SolverSettings(method=SolverMethod.RADAU5, rtol=r, atol=r,
-                                              max_steps=1_000_000))
+    radau = [SolverSettings(method=SolverMethod.RADAU5, rtol=r, atol=r, max_steps=1_000_000)
              for r in (1e-5, 1e-6, 1e-8, 1e-10)]  # fmt: skip
-    if choice.method != SolverMethod.RK4:
-        return [radau]
     n = choice.substeps or 1
-    rk4 = [(f"RK4 {k}", SolverSettings(method=SolverMethod.RK4, substeps=k, step=0.0))
+    rk4 = [SolverSettings(method=SolverMethod.RK4, substeps=k, step=0.0)
            for k in (n, 2 * n, 4 * n)]  # fmt: skip
-    return [rk4, radau]
+    kinds = [radau] if choice.method != SolverMethod.RK4 else [rk4, radau]
+    return [[(setting_label(settings), settings) for settings in kind] for kind in kinds]
 
 
 def unit_rows(cases: list[str], bending: tuple[int, ...], keys: tuple[str, ...]) -> list[dict]:
@@ -120,11 +127,9 @@ def unit_rows(cases: list[str], bending: tuple[int, ...], keys: tuple[str, ...])
                 build_s = time.perf_counter() - started
                 unit = CUnit.load(path)
                 choice = choose_solver(model)
+                default = setting_label(choice.settings)
                 for case in (c for c in cases if CASES[c][0] == beam):
                     reference = load_converged(case)
-                    default = (f"RK4 {choice.settings.substeps or 1}"
-                               if choice.settings.method == SolverMethod.RK4
-                               else f"Radau5 {choice.settings.rtol or 1e-6:g}")  # fmt: skip
                     settings_tried = [
                         (label, settings, k == 0)
                         for ladder in ladders(choice.settings)
