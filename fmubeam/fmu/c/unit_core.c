@@ -410,39 +410,46 @@ static int first_nonfinite(const double *v, int n) {
     return -1;
 }
 
+/*
+ * The status of an evaluation of the generated code into v[0..n): Discard with a logged
+ * message if it failed (``what`` was evaluated) or left a value that is not finite (named
+ * prefix + names[i] + suffix).
+ */
+static UnitStatus checked_evaluation(Instance *inst, const char *function, int failed,
+                                     const char *what, const double *v, int n,
+                                     const char *const names[], const char *prefix,
+                                     const char *suffix) {
+    if (failed) {
+        log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD,
+                    "%s: evaluating the %s failed at t = %.17g", function, what, inst->s.time);
+        return UNIT_DISCARD;
+    }
+    const int bad = first_nonfinite(v, n);
+    if (bad >= 0) {
+        log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD, "%s: %s%s%s is not finite at t = %.17g",
+                    function, prefix, names[bad], suffix, inst->s.time);
+        return UNIT_DISCARD;
+    }
+    return UNIT_OK;
+}
+
 static UnitStatus update_derivatives(Instance *inst, const char *function) {
     if (inst->derivatives_valid) return UNIT_OK;
-    if (evaluate_ode(inst, inst->s.time, inst->s.x, inst->xdot) != 0) {
-        log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD,
-                    "%s: evaluating the state derivatives failed at t = %.17g", function,
-                    inst->s.time);
-        return UNIT_DISCARD;
-    }
-    const int bad_state = first_nonfinite(inst->xdot, UNIT_NX);
-    if (bad_state >= 0) {
-        log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD, "%s: der(%s) is not finite at t = %.17g",
-                    function, unit_state_names[bad_state], inst->s.time);
-        return UNIT_DISCARD;
-    }
-    inst->derivatives_valid = 1;
-    return UNIT_OK;
+    const int failed = evaluate_ode(inst, inst->s.time, inst->s.x, inst->xdot) != 0;
+    const UnitStatus status = checked_evaluation(inst, function, failed, "state derivatives",
+                                                 inst->xdot, UNIT_NX, unit_state_names, "der(",
+                                                 ")");
+    inst->derivatives_valid = status == UNIT_OK;
+    return status;
 }
 
 static UnitStatus update_outputs(Instance *inst, const char *function) {
     if (inst->outputs_valid) return UNIT_OK;
-    if (evaluate_outputs(inst, inst->s.time, inst->s.x, inst->y) != 0) {
-        log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD,
-                    "%s: evaluating the outputs failed at t = %.17g", function, inst->s.time);
-        return UNIT_DISCARD;
-    }
-    const int bad_output = first_nonfinite(inst->y, UNIT_NY);
-    if (bad_output >= 0) {
-        log_message(inst, UNIT_DISCARD, LOG_STATUS_DISCARD, "%s: output %s is not finite at t = %.17g",
-                    function, unit_output_names[bad_output], inst->s.time);
-        return UNIT_DISCARD;
-    }
-    inst->outputs_valid = 1;
-    return UNIT_OK;
+    const int failed = evaluate_outputs(inst, inst->s.time, inst->s.x, inst->y) != 0;
+    const UnitStatus status = checked_evaluation(inst, function, failed, "outputs", inst->y,
+                                                 UNIT_NY, unit_output_names, "output ", "");
+    inst->outputs_valid = status == UNIT_OK;
+    return status;
 }
 
 /* Callbacks of the ODE solvers: inputs and parameters are held by the instance. */
