@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.io
+from scipy.optimize import linear_sum_assignment
 
 import fmubeam
 from fmubeam.cli import EXIT_OK, EXIT_USAGE, main
@@ -122,9 +123,15 @@ def test_eigenvalues_equal_those_of_a_finite_difference_linearisation_of_the_uni
             step = np.zeros(n)
             step[j] = h
             differences[:, j] = (derivatives(x0 + step) - derivatives(x0 - step)) / (2 * h)
-    finite = np.sort_complex(np.linalg.eigvals(differences))
-    analytic = np.sort_complex(np.linalg.eigvals(exact.A))
-    np.testing.assert_allclose(finite.imag, analytic.imag, rtol=1e-6, atol=1e-6)
+    finite = np.linalg.eigvals(differences)
+    analytic = np.linalg.eigvals(exact.A)
+    # Each eigenvalue of the differences is matched to one of the exact Jacobian by the
+    # assignment of least total distance: sorting flips pairs whose real parts, zero in
+    # exact arithmetic, differ in round-off. Central differences with h = 1e-6 nominal are
+    # good to ~eps/1e-6 = 2e-10 of each entry; times the eigenvalues' condition numbers
+    # (up to ~400) that is ~1e-7 of |eigenvalue|, ten times below the tolerance.
+    rows, columns = linear_sum_assignment(np.abs(finite[:, None] - analytic[None, :]))
+    np.testing.assert_allclose(finite[rows].imag, analytic[columns].imag, rtol=1e-6, atol=1e-6)
     assert np.max(np.abs(finite.real)) < 1e-4 * np.max(np.abs(analytic))
     np.testing.assert_allclose(differences, exact.A, rtol=1e-5, atol=1e-6 * np.abs(exact.A).max())
 

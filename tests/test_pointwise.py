@@ -29,10 +29,21 @@ def test_corrected_basis_is_orthonormal_and_holds_the_uniform_load_deflection() 
     shapes = corrected_bending_shapes(6, quad.xi)
     gram = (shapes[0] * quad.w) @ shapes[0].T
     assert np.allclose(gram, np.eye(6), atol=1e-8)
-    # the uniform-load deflection ξ²(6 − 4ξ + ξ²)/24 lies in the span: zero residual
+    # The uniform-load deflection ξ²(6 − 4ξ + ξ²)/24 lies in the span: its least-squares
+    # residual is round-off, bounded by the machine epsilon times the basis's condition
+    # number times the target's size (a shape outside the span, e.g. ξ⁶, leaves 6 % of
+    # it). Projecting with the Gram matrix taken as I would leave ‖G − I‖ of it instead,
+    # 3.5e-10 on one machine and another number on the next.
     target = np.polynomial.Polynomial(STATIC_LOAD_SHAPES[0])(quad.xi)
-    coefficients = (shapes[0] * quad.w) @ target
-    assert np.max(np.abs(coefficients @ shapes[0] - target)) < 1e-10 * np.max(target)
+    basis = shapes[0].T
+    coefficients = np.linalg.lstsq(basis, target, rcond=None)[0]
+    residual = np.max(np.abs(basis @ coefficients - target))
+    bound = 100 * np.finfo(float).eps * np.linalg.cond(basis) * np.max(np.abs(target))
+    assert residual < bound
+    outside = quad.xi**6
+    assert np.max(np.abs(basis @ np.linalg.lstsq(basis, outside, rcond=None)[0] - outside)) > (
+        1e6 * bound
+    )
 
 
 def _symbols(na: int, nv: int, nw: int) -> SimpleNamespace:

@@ -137,6 +137,35 @@ def shown_commands() -> list[tuple[list[str], list[str]]]:
     return shown
 
 
+# Lines of ``fmubeam info`` whose numbers depend on the machine: CasADi folds a term whose
+# coefficient is zero in exact arithmetic only when the round-off of the CPU's libraries
+# leaves it exactly zero, so the operation counts (and the C's size) differ by a few per
+# cent between machines (548 to 559 operations seen on one scene). The README shows one
+# machine's numbers; the test asks for the same label, each number within
+# VARYING_FRACTION of the one shown, and the pruned count below the unpruned one.
+VARYING_LINES = re.compile(r"^(?P<label>\s*(?:instructions [\w, ]+?|generated C bytes))\s+"
+                           r"(?P<pruned>\d+)\s+(?P<unpruned>\d+)$")  # fmt: skip
+VARYING_FRACTION = 0.05
+
+
+def shows(shown: str, printed: list[str]) -> bool:
+    """True if the command printed the line ``shown`` (a varying count: within range)."""
+    if shown in printed:
+        return True
+    expected = VARYING_LINES.match(shown)
+    if expected is None:
+        return False
+    for line in printed:
+        got = VARYING_LINES.match(line)
+        if got and got["label"] == expected["label"]:
+            pruned, unpruned = int(got["pruned"]), int(got["unpruned"])
+            return pruned < unpruned and all(
+                math.isclose(int(got[n]), int(expected[n]), rel_tol=VARYING_FRACTION)
+                for n in ("pruned", "unpruned")
+            )
+    return False
+
+
 def test_the_readme_commands_print_what_it_shows(capsys) -> None:
     from fmubeam.cli import main
 
@@ -145,8 +174,17 @@ def test_the_readme_commands_print_what_it_shows(capsys) -> None:
     for argv, output in shown:
         assert main(["-q", *argv]) == 0
         printed = capsys.readouterr().out.splitlines()
-        missing = [line for line in output if line.strip() and line not in printed]
+        missing = [line for line in output if line.strip() and not shows(line, printed)]
         assert not missing, (argv, missing)
+
+
+def test_a_varying_count_is_accepted_within_its_range_only() -> None:
+    shown = "  instructions M, rhs              559        1756"
+    assert shows(shown, ["  instructions M, rhs              548        1711"])
+    assert not shows(shown, ["  instructions M, rhs              500        1711"])
+    assert not shows(shown, ["  instructions outputs             559        1756"])
+    assert not shows("  states                            16          24",
+                     ["  states                            17          24"])  # fmt: skip
 
 
 def test_the_formulations_table_is_what_the_command_prints(capsys) -> None:

@@ -115,6 +115,18 @@ def leftovers() -> Iterator[list[int]]:
                 os.kill(pid, signal.SIGKILL)
 
 
+def as_in_a_terminal() -> None:
+    """Give the child SIGINT's default action, as a shell gives its foreground commands.
+
+    A process inherits an ignored SIGINT (a test session started in the background, under
+    nohup or by a CI runner), and Python then keeps it ignored instead of raising
+    KeyboardInterrupt: Ctrl-C would never reach the command under test. A command that is
+    started with SIGINT ignored is meant not to stop on it, so the command is right to
+    ignore it; the test has to start it as a terminal would.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def fmubeam_process(arguments: list[str], tmp: Path, **environment: str) -> subprocess.Popen:
     """``python -m fmubeam ARGUMENTS`` with this checkout, the session's unit cache and a
     temporary folder of its own (to see what it leaves behind)."""
@@ -122,6 +134,7 @@ def fmubeam_process(arguments: list[str], tmp: Path, **environment: str) -> subp
     return subprocess.Popen(
         [sys.executable, "-m", "fmubeam", *arguments], env=env, cwd=tmp,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=as_in_a_terminal,
     )  # fmt: skip
 
 
@@ -569,7 +582,7 @@ def test_a_build_stops_at_once_during_code_generation(
            "FMUBEAM_CACHE": str(tmp_path / "cache")}  # fmt: skip
     process = subprocess.Popen(
         [sys.executable, str(driver), str(scene), str(flag), str(tmp_path / "out")], env=env,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=as_in_a_terminal,
     )  # fmt: skip
     leftovers.append(process.pid)
     wait_for(lambda: flag.exists() and flag.read_text(), 60, "code generation starting")

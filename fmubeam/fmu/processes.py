@@ -61,8 +61,8 @@ def run_isolated(function: Callable[..., T], *args: Any, **kwargs: Any) -> T:
             code = 1
         finally:
             os._exit(code)
-    os.close(write_end)
-    try:
+    try:  # an interruption from here on kills the child, also one before the first read
+        os.close(write_end)
         data = _receive(read_end)
     except BaseException:
         with contextlib.suppress(ProcessLookupError):
