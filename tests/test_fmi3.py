@@ -30,9 +30,9 @@ from fmpy.fmi3 import (
 from fmpy.validation import validate_fmu
 
 from fmubeam.cli import EXIT_OK, main
-from fmubeam.fmu import build_fmu, fmi_headers_dir
-from fmubeam.fmu.build import COMPILE_FLAGS, LINK_FLAGS
+from fmubeam.fmu import build_fmu, find_c_compiler, fmi_headers_dir
 from fmubeam.fmu.start_values import StartValuesError, read_start_values, with_start_values
+from fmubeam.fmu.toolchain import COMPILE_FLAGS, LINK_FLAGS
 from fmubeam.model.assembly import unpruned_model
 from fmubeam.model.modes import Modes
 from fmubeam.runtime.instance import UnitInstance, UnitLoadError
@@ -607,9 +607,9 @@ def test_sources_rebuild_from_the_build_description(fmu_cache_dir: Path, tmp_pat
             libraries = [
                 f"-l{lib.get('name')}" for lib in root.findall("BuildConfiguration/Library")
             ]
-            subprocess.run(["gcc", *COMPILE_FLAGS, *LINK_FLAGS, f"-I{fmi_headers_dir()}",
-                            f"-I{directory / 'sources'}", *files, "-o", str(binary), *libraries],
-                           check=True)  # fmt: skip
+            subprocess.run([*find_c_compiler(), *COMPILE_FLAGS, *LINK_FLAGS,
+                            f"-I{fmi_headers_dir()}", f"-I{directory / 'sources'}", *files,
+                            "-o", str(binary), *libraries], check=True)  # fmt: skip
         symbols = subprocess.run(["nm", "-D", "--defined-only", str(binary)],
                                  capture_output=True, text=True, check=True).stdout  # fmt: skip
         exported = [line.split()[-1] for line in symbols.splitlines() if line.strip()]

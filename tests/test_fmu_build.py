@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 import shutil
 import subprocess
@@ -18,11 +19,13 @@ import pytest
 from fmpy.validation import validate_fmu
 
 import fmubeam.fmu.build as build
+import fmubeam.fmu.toolchain as toolchain
 from fmubeam.fmu import (
     CompilerNotFoundError,
     SolverMethod,
     SolverSettings,
     build_fmu,
+    find_c_compiler,
     fmi_headers_dir,
     generate_unit_sources,
     units,
@@ -144,7 +147,7 @@ def test_shipped_sources_rebuild_the_unit(decay_fmu: Path, tmp_path: Path) -> No
     binary.unlink()
     c_files = sorted(str(p) for p in sources.glob("*.c"))
     subprocess.run(
-        ["gcc", *build.COMPILE_FLAGS, *build.LINK_FLAGS, f"-I{fmi_headers_dir()}",
+        [*find_c_compiler(), *build.COMPILE_FLAGS, *build.LINK_FLAGS, f"-I{fmi_headers_dir()}",
          f"-I{sources}", *c_files, "-o", str(binary), "-lm"],
         check=True,
     )  # fmt: skip
@@ -237,7 +240,7 @@ def test_wrapper_compiles_without_warnings(tmp_path: Path, fmi_version: int) -> 
         (tmp_path / name).write_text(text)
     wrapper = build.WRAPPER[fmi_version]  # it includes unit_core.c and ode_solvers.c
     completed = subprocess.run(
-        ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c",
+        [*find_c_compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c",
          f"-I{fmi_headers_dir()}", f"-I{tmp_path}", str(tmp_path / wrapper),
          "-o", str(tmp_path / "wrapper.o")],
         capture_output=True, text=True,
@@ -379,8 +382,17 @@ def test_request_key_changes_with_everything_a_unit_is_built_from(
         "derivatives": key(derivatives=True),
         "fmi version": key(fmi=3),
     }
-    monkeypatch.setattr(build, "_package_version", lambda: "99.0")
+    monkeypatch.setattr(toolchain, "fmubeam_version", lambda: "99.0")
     variants["version"] = key()
+    monkeypatch.undo()
+    monkeypatch.setattr(toolchain, "fmi_headers_digest", lambda version: "other headers")
+    variants["headers"] = key()
+    monkeypatch.undo()
+    monkeypatch.setattr(toolchain, "compiler_identity", lambda command: "cc (version 2)")
+    variants["compiler version"] = key()
+    monkeypatch.undo()
+    monkeypatch.setattr(toolchain, "find_c_compiler", lambda cc: ["another-cc"])
+    variants["compiler"] = key()
     monkeypatch.undo()
     monkeypatch.setattr(build, "building_code_digest", lambda: "other code")
     variants["code"] = key()
@@ -455,3 +467,61 @@ def test_units_without_derivative_code_refuse_directional_derivatives(
     exact = np.exp(-50.0 * np.arange(21) * 0.1)
     np.testing.assert_allclose(runs[False], exact, atol=1e-7)
     np.testing.assert_allclose(runs[False], runs[True], atol=1e-8)
+
+
+# -- the toolchain: vendored FMI headers, the compiler in the cache key, the cache command --
+
+
+def test_the_shipped_fmi_headers_are_the_official_releases() -> None:
+    """The headers come from the FMI standard's repository with their BSD 2-Clause licence;
+    the version the cache key names is the one the FMI 2.0 header states."""
+    folder = fmi_headers_dir()
+    assert folder.is_relative_to(Path(build.__file__).parent)  # fmubeam's, not FMPy's
+    for names in toolchain.FMI_HEADER_FILES.values():
+        for name in names:
+            assert "2-Clause BSD License" in (folder / name).read_text(), name
+    assert (
+        f"FMI {toolchain.FMI_HEADER_VERSIONS[2]} Model Exchange"
+        in (folder / "fmi2Functions.h").read_text()
+    )
+    assert '#define fmi3Version "3.0"' in (folder / "fmi3Functions.h").read_text()
+    licence = (folder / "LICENSE.txt").read_text()
+    assert "BSD 2-Clause" in licence and "Modelica Association" in licence
+    assert toolchain.fmi_headers_digest(2) != toolchain.fmi_headers_digest(3)
+
+
+def test_the_compiler_identity_names_the_resolved_path_and_version() -> None:
+    command = find_c_compiler()
+    identity = toolchain.compiler_identity(tuple(command))
+    assert identity.startswith(os.path.realpath(shutil.which(command[0])))
+    assert re.search(r"\(.*\d+\.\d+", identity), identity  # --version's first line
+
+
+@pytest.mark.skipif(
+    shutil.which("gcc") is None or shutil.which("clang") is None, reason="needs gcc and clang"
+)
+def test_gcc_and_clang_builds_are_two_cache_entries(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    from fmubeam.cli import main
+    from fmubeam.fmu import cache_summary
+
+    cache = tmp_path / "cache"
+    paths = {}
+    for compiler in ("gcc", "clang"):
+        monkeypatch.setenv("CC", compiler)
+        paths[compiler] = build_fmu(decay_model(name="two_compilers"), cache_dir=cache)
+        result = fmpy.simulate_fmu(str(paths[compiler]), stop_time=1.0)
+        np.testing.assert_allclose(result["x"], np.exp(-0.5 * result["time"]), atol=1e-6)
+    assert paths["gcc"] != paths["clang"]
+    summary = cache_summary(cache)
+    assert summary.units == 2 and len(summary.by_compiler) == 2
+    assert [c for c in summary.by_compiler if "clang" in c]
+    assert main(["cache", "info", "--cache-dir", str(cache)]) == 0
+    printed = capsys.readouterr().out
+    assert f"unit cache {cache}" in printed and "units: 2" in printed and "clang" in printed
+    (cache / "notes.txt").write_text("not fmubeam's")
+    assert main(["cache", "clear", "--cache-dir", str(cache)]) == 0
+    assert "(2 units)" in capsys.readouterr().out
+    assert [p.name for p in cache.iterdir()] == ["notes.txt"]
+    assert cache_summary(cache).units == 0

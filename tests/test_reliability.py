@@ -513,10 +513,12 @@ def test_long_code_generation_runs_in_a_child_process() -> None:
 
 
 def _slow_compiler(tmp_path: Path) -> tuple[Path, Path]:
-    """A "compiler" that records its process id and sleeps, and the file of the ids."""
+    """A "compiler" that records its process id and sleeps, and the file of the ids (asked
+    for its version, as the unit cache key does, it answers at once)."""
     pids = tmp_path / "compiler.pids"
     script = tmp_path / "slowcc"
-    script.write_text(f'#!/bin/sh\necho $$ >> "{pids}"\nexec sleep 60\n')
+    script.write_text('#!/bin/sh\n[ "$1" = --version ] && echo "slowcc 1.0" && exit 0\n'
+                      f'echo $$ >> "{pids}"\nexec sleep 60\n')  # fmt: skip
     script.chmod(0o755)
     return script, pids
 

@@ -8,6 +8,7 @@
     fmubeam formulations                  # the table of formulations
     fmubeam optimize kane_free_hub --hub-inertia 400   # an optimal spin-up torque
     fmubeam cosim slew -o out             # bus + appendages + controller + wheel
+    fmubeam cache info                    # the unit cache: units, size, compilers
 
 One module per command, each registered with :func:`fmubeam.cli.registry.command` (see
 that module for the convention). Exit codes: 0 success, 1 the work failed (compiler,
@@ -25,6 +26,7 @@ from collections.abc import Collection
 
 from fmubeam.cli import (  # noqa: F401  (importing a command module registers it)
     build,
+    cache,
     cosim,
     demo,
     formulations,

@@ -7,18 +7,15 @@ path = build_fmu(model, "beam.fmu", solver=SolverSettings(method=SolverMethod.RA
 
 from fmubeam.fmu.build import (
     CacheNotWritableError,
-    CompilerNotFoundError,
     FmuBuildError,
     UnitSources,
     build_fmu,
     cache_key,
     compile_binary,
-    default_cache_dir,
-    find_c_compiler,
-    fmi_headers_dir,
     generate_unit_sources,
     write_fmu,
 )
+from fmubeam.fmu.cache import cache_summary, clear_cache, default_cache_dir
 from fmubeam.fmu.cost import BuildCost, BuildTooLargeError, estimate_build_cost
 from fmubeam.fmu.solver import (
     SOLVER_PARAMETER_NAMES,
@@ -26,6 +23,7 @@ from fmubeam.fmu.solver import (
     SolverMethod,
     SolverSettings,
 )
+from fmubeam.fmu.toolchain import CompilerNotFoundError, find_c_compiler, fmi_headers_dir
 
 __all__ = [
     "SOLVER_PARAMETERS",
@@ -40,6 +38,8 @@ __all__ = [
     "UnitSources",
     "build_fmu",
     "cache_key",
+    "cache_summary",
+    "clear_cache",
     "compile_binary",
     "default_cache_dir",
     "estimate_build_cost",

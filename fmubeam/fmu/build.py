@@ -34,9 +34,9 @@ from typing import Any, TypeVar
 from xml.etree import ElementTree as ET
 
 import casadi
-import fmpy
 
 from fmubeam.fmu import fmi3
+from fmubeam.fmu.cache import CACHE_ENV, default_cache_dir, read_checksum
 from fmubeam.fmu.codegen import (
     EQUATIONS_NAME,
     generate_equations,
@@ -50,6 +50,18 @@ from fmubeam.fmu.description import model_description_xml
 from fmubeam.fmu.files import atomic_file, locked
 from fmubeam.fmu.processes import run_isolated
 from fmubeam.fmu.solver import METHODS_HEADER, SolverSettings, methods_header
+from fmubeam.fmu.toolchain import (
+    COMPILE_FLAGS,
+    FMI_HEADER_VERSIONS,
+    LIBRARIES,
+    LINK_FLAGS,
+    compiler_identity,
+    find_c_compiler,
+    fmi_headers_dir,
+    fmubeam_version,
+    platform_folder,
+    toolchain_identity,
+)
 from fmubeam.fmu.variables import unit_variables
 from fmubeam.model.contract import Model
 
@@ -63,22 +75,12 @@ WRAPPER_FILES = (WRAPPER[2], *SHARED_WRAPPER_FILES)
 # Sources included by another one (the wrapper includes the core, the core the solvers, so
 # that they are static): not compiled on their own.
 INCLUDED_SOURCES = ("unit_core.c", "ode_solvers.c")
-# -O1: measured against -O2 on the generated equations (benchmarks/README.md, "Unit build
-# time"): 1.5 to 13 times faster to compile, the same run time within the noise.
-COMPILE_FLAGS = ("-O1", "-fPIC", "-fvisibility=hidden", "-std=c99")
-LINK_FLAGS = ("-shared",)
-LIBRARIES = ("-lm",)
-CACHE_ENV = "FMUBEAM_CACHE"
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 DATE_PLACEHOLDER = "1970-01-01T00:00:00Z"
 BUILD_NOTE = "BUILD.txt"
 # Code generation estimated to take longer runs in a child process (the fork and the
 # transfer of the sources cost 28-54 ms, measured at a load average of 13).
 ISOLATE_ABOVE_SECONDS = 1.0
-
-
-class CompilerNotFoundError(RuntimeError):
-    """No C compiler could be found to build a unit."""
 
 
 class FmuBuildError(RuntimeError):
@@ -109,19 +111,6 @@ def translation_units(names: Iterable[str]) -> list[str]:
     return sorted(n for n in names if n.endswith(".c") and n not in INCLUDED_SOURCES)
 
 
-def fmi_headers_dir() -> Path:
-    """The FMI 2.0 and 3.0 headers shipped with the installed FMPy."""
-    return Path(os.path.dirname(fmpy.__file__), "c-code")
-
-
-def default_cache_dir() -> Path:
-    """``$FMUBEAM_CACHE`` or ``~/.cache/fmubeam/fmus``."""
-    configured = os.environ.get(CACHE_ENV)
-    if configured:
-        return Path(configured).expanduser()
-    return Path.home() / ".cache" / "fmubeam" / "fmus"
-
-
 def model_identifier_for(name: str) -> str:
     """A C identifier (and file name) derived from a model name."""
     identifier = re.sub(r"\W", "_", name)
@@ -144,15 +133,6 @@ def wrapper_sources(fmi_version: int = 2) -> dict[str, str]:
     return {name: folder.joinpath(name).read_text() for name in names}
 
 
-def _package_version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("fmubeam")
-    except Exception:
-        return "0"
-
-
 _HEADERS = {
     2: "The FMI 2.0 headers (fmi2Functions.h, fmi2FunctionTypes.h, fmi2TypesPlatform.h)",
     3: "The FMI 3.0 headers (fmi3Functions.h, fmi3FunctionTypes.h, fmi3PlatformTypes.h)",
@@ -169,7 +149,9 @@ def _build_note(model_identifier: str, source_files: list[str], fmi_version: int
     return (
         f"Unit {model_identifier}: all C sources needed to rebuild the shared library.\n"
         f"{_HEADERS[fmi_version]}\n"
-        "come with every FMI tool, e.g. FMPy's fmpy/c-code folder.\n\n"
+        "come with every FMI tool; this unit was built with the official ones of FMI "
+        f"{FMI_HEADER_VERSIONS[fmi_version]}\n(github.com/modelica/fmi-standard, "
+        "shipped in fmubeam/fmu/c/include).\n\n"
         f"  cc {flags} -I<fmi{fmi_version} headers> -I. \\\n"
         f"     {units} -o {model_identifier}.so -lm\n\n"
         f"What any build tool needs:\n"
@@ -240,7 +222,7 @@ def generate_unit_sources(
                 model_identifier=identifier,
                 instantiation_token=guid,
                 generation_date_and_time=DATE_PLACEHOLDER,
-                version=_package_version(),
+                version=fmubeam_version(),
                 default_tolerance=default_tolerance,
                 directional_derivatives=derivatives,
                 note=note,
@@ -253,7 +235,7 @@ def generate_unit_sources(
             guid=guid,
             generation_date_and_time=DATE_PLACEHOLDER,
             source_files=source_files,
-            version=_package_version(),
+            version=fmubeam_version(),
             default_tolerance=default_tolerance,
             directional_derivatives=derivatives,
             note=note,
@@ -288,27 +270,6 @@ def checked_identifier(model: Model, model_identifier: str | None) -> str:
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", identifier):
         raise ValueError(f"model identifier {identifier!r} is not a C identifier")
     return identifier
-
-
-def find_c_compiler(cc: str | None = None) -> list[str]:
-    """The compiler command: ``cc`` argument, else ``$CC``, else the first of cc, gcc, clang."""
-    requested = cc or os.environ.get("CC")
-    if requested:
-        command = shlex.split(requested)
-        if not command or shutil.which(command[0]) is None:
-            source = "the cc argument" if cc else "the CC environment variable"
-            raise CompilerNotFoundError(
-                f"C compiler {requested!r} (from {source}) was not found on PATH; "
-                "install it or point CC at a working C compiler"
-            )
-        return command
-    for candidate in ("cc", "gcc", "clang"):
-        if shutil.which(candidate):
-            return [candidate]
-    raise CompilerNotFoundError(
-        "no C compiler found (tried cc, gcc, clang on PATH): building an FMU needs one; "
-        "install gcc or set the CC environment variable"
-    )
 
 
 def compile_binary(sources_dir: Path, output: Path, *, cc: str | None = None) -> float:
@@ -376,26 +337,20 @@ def _generation_time() -> str:
     return moment.strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def _platform_folder(fmi_version: int = 2) -> tuple[str, str]:
-    """The binaries/ folder of this platform (FMI 3.0 names it by a platform tuple)."""
-    folder = fmpy.platform_tuple if fmi_version == 3 else fmpy.platform
-    return folder, fmpy.sharedLibraryExtension
-
-
-def _build_command_parts(cc: str | None, fmi_version: int = 2) -> list[str]:
-    """What of the build command goes into a cache key: flags, compiler, platform."""
-    return [" ".join(COMPILE_FLAGS), cc or os.environ.get("CC") or "default",
-            "/".join(_platform_folder(fmi_version))]  # fmt: skip
+def _flags() -> tuple[str, ...]:
+    """The flags :func:`compile_binary` passes (read when called: a benchmark may set them)."""
+    return (*COMPILE_FLAGS, *LINK_FLAGS, *LIBRARIES)
 
 
 def cache_key(sources: UnitSources, cc: str | None = None) -> str:
-    """Hash of the generated and wrapper sources, the description and the build command
-    (the key of a model whose origin is unknown: its code has to be generated first)."""
+    """Hash of the generated and wrapper sources, the description and the toolchain
+    (:func:`~fmubeam.fmu.toolchain.toolchain_identity`): the key of a model whose origin is
+    unknown, whose code has to be generated first."""
     digest = hashlib.sha256()
     for name in sorted(sources.files):
         digest.update(name.encode() + b"\0" + sources.files[name].encode() + b"\0")
     digest.update(sources.model_description.encode() + b"\0")
-    for part in _build_command_parts(cc, sources.fmi_version):
+    for part in toolchain_identity(cc, sources.fmi_version, _flags()):
         digest.update(part.encode() + b"\0")
     return digest.hexdigest()
 
@@ -442,8 +397,9 @@ def request_key(
     """The cache key of a unit from what its model was built from, without generating code:
     the model's origin (formulation, beam, hub, modes, outputs, fixed values, name), its
     variables and experiment, the unit's identifier, solver start values, derivatives and FMI
-    version, fmubeam's version and building code, and the build command. None when the model's
-    origin is unknown (then :func:`cache_key` of the generated sources is the key)."""
+    version, fmubeam's building code and the toolchain (headers, compiler, flags, fmubeam's
+    version). None when the model's origin is unknown (then :func:`cache_key` of the
+    generated sources is the key)."""
     origin = model.origin_text
     if origin is None:
         return None
@@ -458,9 +414,8 @@ def request_key(
         repr(sorted(solver.values().items())),
         f"derivatives={bool(derivatives)}",
         f"fmi={fmi_version}",
-        _package_version(),
         building_code_digest(),
-        *_build_command_parts(cc, fmi_version),
+        *toolchain_identity(cc, fmi_version, _flags()),
     ]
     digest = hashlib.sha256()
     for part in parts:
@@ -473,7 +428,7 @@ def write_fmu(sources: UnitSources, output: Path, *, cc: str | None = None) -> f
 
     Returns the compile time in seconds.
     """
-    platform, extension = _platform_folder(sources.fmi_version)
+    platform, extension = platform_folder(sources.fmi_version)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=".build-", dir=output.parent) as work:
@@ -499,17 +454,10 @@ def _file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _checksum_text(entry: Path, key: str, guid: str) -> str:
-    """The checksum file of a cache entry: its SHA-256, the cache key and the unit's GUID."""
-    return f"sha256 {_file_sha256(entry)}\nkey {key}\nguid {guid}\n"
-
-
-def _read_checksum(checksum: Path) -> dict[str, str]:
-    fields = {}
-    for line in checksum.read_text(errors="replace").splitlines():
-        name, _, value = line.partition(" ")
-        fields[name] = value.strip()
-    return fields
+def _checksum_text(entry: Path, key: str, guid: str, compiler: str) -> str:
+    """The checksum file of a cache entry: its SHA-256, the cache key, the unit's GUID and
+    the compiler that built it (:func:`~fmubeam.fmu.toolchain.compiler_identity`)."""
+    return f"sha256 {_file_sha256(entry)}\nkey {key}\nguid {guid}\ncompiler {compiler}\n"
 
 
 def _archive_guid(entry: Path) -> str | None:
@@ -531,7 +479,7 @@ def _valid_cache_entry(entry: Path, checksum: Path, key: str, guid: str | None) 
     never served."""
     if not (entry.is_file() and checksum.is_file()):
         return False
-    recorded = _read_checksum(checksum)
+    recorded = read_checksum(checksum)
     if "key" not in recorded:
         log.info("cached unit %s has a checksum file of an earlier format: rebuilding", entry)
         return False
@@ -666,7 +614,8 @@ def build_fmu(
             check_build_cost(cost(), identifier)
             seconds = write_fmu(sources, entry, cc=cc)
             with atomic_file(checksum, prefix=".sha-") as temporary:
-                temporary.write_text(_checksum_text(entry, key, sources.guid))
+                compiler = compiler_identity(tuple(find_c_compiler(cc)))
+                temporary.write_text(_checksum_text(entry, key, sources.guid, compiler))
             log.info("built %s in %.2f s (compile)", entry.name, seconds)
     return _deliver(entry, path)
 

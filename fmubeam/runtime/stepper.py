@@ -23,12 +23,14 @@ import tempfile
 from importlib import resources
 from pathlib import Path
 
-from fmubeam.fmu.build import CompilerNotFoundError, default_cache_dir, find_c_compiler
+from fmubeam.fmu.cache import default_cache_dir
+from fmubeam.fmu.toolchain import CompilerNotFoundError, compiler_identity, find_c_compiler
 
 log = logging.getLogger(__name__)
 
 PYTHON_LOOPS_ENV = "FMUBEAM_PYTHON_LOOPS"
-FLAGS = ("-O2", "-shared", "-fPIC", "-std=c99")
+# -ffp-contract=off: the C loops compute what the Python loops do, bit for bit
+FLAGS = ("-O2", "-shared", "-fPIC", "-std=c99", "-ffp-contract=off")
 # failing call codes of c/stepper.c
 FAILED_CALLS = {1: "fmi2SetReal", 2: "fmi2DoStep", 3: "fmi2GetReal", 4: "not finite"}
 
@@ -71,7 +73,8 @@ def stepper() -> ctypes.CDLL | None:
     except CompilerNotFoundError:
         log.debug("no C compiler: the runners use their Python loops")
         return None
-    digest = hashlib.sha256("\0".join([source, *compiler, *FLAGS]).encode()).hexdigest()
+    identity = compiler_identity(tuple(compiler))
+    digest = hashlib.sha256("\0".join([source, identity, *FLAGS]).encode()).hexdigest()
     library = default_cache_dir() / "runtime" / f"stepper-{digest[:20]}.so"
     try:
         if not library.is_file():

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from fmubeam.fmu.build import default_cache_dir
+from fmubeam.fmu.cache import default_cache_dir
 from fmubeam.fmu.processes import die_with_parent
 from fmubeam.runtime.instance import UnitCallError, UnitInstance
 from fmubeam.runtime.simulate import UnitStepError, run_cosimulation
