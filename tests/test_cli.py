@@ -276,3 +276,54 @@ def test_error_budgets_down_to_1e_5_m_are_answered() -> None:
     choice = recommend(1e-5)
     assert choice["formulation"] == "exact"
     assert choice["measured_error"] <= 1e-5
+
+
+TINY_SCENE = """\
+name = "tiny"
+formulation = "kane"
+outputs = ["tip.v"]
+[beam]
+preset = "kane1987"
+[hub]
+kind = "spinup"
+[modes]
+inplane = 1
+"""
+
+
+def test_library_log_lines_reach_the_terminal_by_level(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    """Warnings by default, info lines with -v, nothing but errors with -q: the records of
+    the library's loggers (fmubeam.fmu.build's, fmubeam.fmu.files') on stderr."""
+    monkeypatch.setenv("FMUBEAM_CACHE", str(tmp_path / "cache"))
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(TINY_SCENE)
+    build = ["build", str(scene), "-o", str(tmp_path / "units")]
+    assert main(["-v", *build]) == EXIT_OK
+    errors = capsys.readouterr().err
+    assert "fmubeam: INFO: built tiny_kane-" in errors, errors
+    (lock,) = (tmp_path / "cache").glob("tiny_kane-*.lock")
+
+    def plant_a_link() -> None:  # the library warns, replaces it and serves the cached unit
+        lock.unlink()
+        lock.symlink_to(tmp_path / "elsewhere")
+
+    plant_a_link()
+    assert main(build) == EXIT_OK
+    errors = capsys.readouterr().err
+    assert "fmubeam: WARNING: lock file" in errors and "symbolic link" in errors, errors
+    assert "INFO" not in errors
+    plant_a_link()
+    assert main(["-q", *build]) == EXIT_OK
+    assert "WARNING" not in capsys.readouterr().err
+    assert not lock.is_symlink()
+
+
+def test_version(capsys) -> None:
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"fmubeam {version('fmubeam')}"

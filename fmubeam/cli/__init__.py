@@ -13,16 +13,23 @@
 One module per command, each registered with :func:`fmubeam.cli.registry.command` (see
 that module for the convention). Exit codes: 0 success, 1 the work failed (compiler,
 solver, files), 2 bad usage or bad input; errors go to stderr.
+
+The library logs through the ``fmubeam`` logger tree (each module's
+``logging.getLogger(__name__)``, the units' messages under ``fmubeam.unit``); the command
+shows its warnings on stderr, with ``-v`` its info lines too, with ``-vv`` everything
+(debug), with ``-q`` errors only (and no progress display).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
 import os
 import signal
 import sys
 import threading
-from collections.abc import Collection
+from collections.abc import Collection, Iterator
 
 from fmubeam.cli import (  # noqa: F401  (importing a command module registers it)
     build,
@@ -56,7 +63,14 @@ def make_parser(declare: Collection[str] | None = None) -> argparse.ArgumentPars
         "as FMI 2.0 (or 3.0) units. Units are cached by content hash in $FMUBEAM_CACHE "
         "(default ~/.cache/fmubeam/fmus).",
     )
-    parser.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="errors only: no warnings, no progress display"
+    )
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0,
+        help="also the library's info lines (-vv: debug lines too)",
+    )  # fmt: skip
+    parser.add_argument("--version", action="version", version=f"fmubeam {_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for entry in COMMANDS.values():
         sub = subparsers.add_parser(
@@ -66,6 +80,44 @@ def make_parser(declare: Collection[str] | None = None) -> argparse.ArgumentPars
             entry.arguments(sub)
         sub.set_defaults(run=entry.run)
     return parser
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("fmubeam")
+    except PackageNotFoundError:
+        return "(not installed)"
+
+
+LOG_FORMAT = "fmubeam: %(levelname)s: %(message)s"
+DEBUG_FORMAT = "fmubeam: %(levelname)s: %(name)s: %(message)s"
+
+
+def log_level(quiet: bool, verbose: int) -> int:
+    """The level of the ``fmubeam`` logger: warnings by default, -v info, -vv debug, -q
+    errors only."""
+    if quiet:
+        return logging.ERROR
+    return (logging.WARNING, logging.INFO)[verbose] if verbose < 2 else logging.DEBUG
+
+
+@contextlib.contextmanager
+def logging_to_stderr(level: int) -> Iterator[None]:
+    """Show the records of the ``fmubeam`` logger tree from ``level`` up on stderr while the
+    command runs (then the logger is as it was: ``main`` may run many times in a process)."""
+    logger = logging.getLogger("fmubeam")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(DEBUG_FORMAT if level <= logging.DEBUG else LOG_FORMAT))
+    previous = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(level)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(previous)
 
 
 class Terminated(KeyboardInterrupt):
@@ -90,7 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminated)
     try:
-        return args.run(args)
+        with logging_to_stderr(log_level(args.quiet, args.verbose)):
+            return args.run(args)
     except SceneError as error:
         print(f"fmubeam: error: {error}", file=sys.stderr)
         return EXIT_USAGE
