@@ -182,6 +182,7 @@ def test_worker_crash_restarts_the_pool_and_fails_only_the_crashing_run(
     assert all(math.isfinite(r["peak_tip_v"]) for r in rows if r["status"] == OK)
 
 
+@pytest.mark.slow
 def test_sweep_on_a_dask_cluster_of_separate_processes(
     units: dict[str, Path], tmp_path: Path
 ) -> None:

@@ -89,6 +89,7 @@ def df1_errors() -> dict[tuple[str, int], float]:
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", ["hanagud_sarkar", "nonlinear"])
 def test_strain_basis_df1_formulations_reach_their_floor_with_six_modes(key, df1_errors) -> None:
     """No membrane locking: 6 modes are within 10 % of the error with many modes, and that

@@ -586,6 +586,7 @@ def test_random_call_sequences_never_crash(oscillator3: Path, fmi_type: str) -> 
 # -- sources ------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_sources_rebuild_from_the_build_description(fmu_cache_dir: Path, tmp_path: Path) -> None:
     """A compile driven by buildDescription.xml alone, and FMPy's CMake build from it."""
     path = build_fmu(decay_model(name="decay3"), cache_dir=fmu_cache_dir, fmi_version=3)

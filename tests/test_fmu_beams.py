@@ -41,8 +41,17 @@ def inputs_for(kind: str) -> np.ndarray | None:
     return signal
 
 
-@pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("key", formulations.KEYS)
+def _formulations_and_hub_motions():
+    """Every formulation with every hub kind: the default tier builds a diagonal of the
+    table (each formulation once, each hub kind at least once), the slow tier the rest."""
+    for row, key in enumerate(formulations.KEYS):
+        for column, kind in enumerate(KINDS):
+            diagonal = column == row % len(KINDS)
+            yield pytest.param(key, kind, id=f"{key}-{kind}",
+                               marks=() if diagonal else pytest.mark.slow)  # fmt: skip
+
+
+@pytest.mark.parametrize(("key", "kind"), list(_formulations_and_hub_motions()))
 def test_every_formulation_and_hub_motion_is_a_valid_unit(
     key: str, kind: str, fmu_cache_dir: Path
 ) -> None:

@@ -119,12 +119,14 @@ def kane_spinup_runs() -> dict[tuple[str, float], np.ndarray]:
     return runs
 
 
+@pytest.mark.slow
 def test_conventional_diverges_in_kane_spinup(kane_spinup_runs) -> None:
     result = kane_spinup_runs["conventional", 4.0]
     before_end = result["time"] < 15.0
     assert np.max(np.abs(result["tip.v"][before_end])) > 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", STIFFENING)
 def test_stiffening_formulations_stay_bounded_and_lag(key: str, kane_spinup_runs) -> None:
     result = kane_spinup_runs[key, 4.0]
@@ -171,6 +173,7 @@ def slow_spinup_expectations() -> dict[str, tuple[float, float, float]]:
     return band
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", formulations.KEYS)
 def test_each_formulation_meets_the_reference_at_slow_spinup(key: str, kane_spinup_runs) -> None:
     result = kane_spinup_runs[key, 1.0]

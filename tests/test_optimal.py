@@ -208,6 +208,7 @@ def test_replay_check_names_what_the_unit_contradicts():
     assert len(drifts.problems) == 2 and "NOT CONFIRMED" in drifts.lines()[0]
 
 
+@pytest.mark.slow
 def test_default_design_on_a_light_hub_is_confirmed_by_the_unit(
     capsys, tmp_path, monkeypatch, fmu_cache_dir
 ):

@@ -51,6 +51,7 @@ def error_of(result: np.ndarray) -> np.ndarray:
     return metrics.pointing_error(attitude(result), STUDY.commanded)
 
 
+@pytest.mark.slow
 def test_slew3d_writes_its_files_and_reaches_the_commanded_attitude(output, capsys):
     names = {p.name for p in output.iterdir()}
     assert {"result.csv", "monolithic.csv", "rigid.csv", "slew3d.png", "report.md"} <= names
@@ -63,6 +64,7 @@ def test_slew3d_writes_its_files_and_reaches_the_commanded_attitude(output, caps
     assert set(runs["result"].dtype.names) >= set(runs["monolithic"].dtype.names) - {"time"}
 
 
+@pytest.mark.slow
 def test_report_figures_agree_with_the_monolithic_run_within_the_coupling_error(output):
     cosim, mono = table(output / "result.csv"), table(output / "monolithic.csv")
     coupling = coupling_error(cosim, mono, STUDY)
@@ -99,6 +101,7 @@ def explicit(output):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("tool", "lags"), [("libcosim", 1), ("fmpy", 4)])
 def test_slew3d_ssp_runs_as_written_in_other_tools(output, explicit, tool, lags):
     """Within the coupling error of the explicit scheme. FMPy starts every connected input
@@ -126,6 +129,7 @@ def test_slew3d_ssp_runs_as_written_in_other_tools(output, explicit, tool, lags)
     assert error_of(result)[-1] < 1e-4
 
 
+@pytest.mark.slow
 def test_jitter_of_the_flexible_craft_exceeds_the_rigid_one(tmp_path):
     outcome = run_study(jitter_study(), tmp_path, stop_time=40.0)  # measured over 30-40 s
     assert not outcome.failed

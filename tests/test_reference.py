@@ -184,6 +184,7 @@ def test_generalized_alpha_parameters():
     )
 
 
+@pytest.mark.slow
 def test_kane_spinup_peak_converges():
     """Halving the element length and the time step moves the peak lag by < 0.1 %."""
     hub = HubMotion("spinup", Omega_s=4.0, T_s=15.0)
@@ -194,6 +195,7 @@ def test_kane_spinup_peak_converges():
     assert result.error.peak_relative_error < 1e-4
 
 
+@pytest.mark.slow
 def test_kane_spinup_lags_and_stays_bounded():
     hub = HubMotion("spinup", Omega_s=4.0, T_s=15.0)
     result = simulate_reference(KANE, hub, t_end=30.0, n_elements=8, dt=0.02)
@@ -213,6 +215,7 @@ def test_kane_spinup_lags_and_stays_bounded():
     np.testing.assert_allclose(result.omega, omega, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_root_load_balances_the_hub_torque():
     """The torque needed is the moment of the beam's root load about the spin axis; after
     the spin-up the beam pulls the hub outwards with its centrifugal force."""
@@ -263,6 +266,7 @@ def free_hub_run(dt: float, method: str = "generalized-alpha"):
     )
 
 
+@pytest.mark.slow
 def test_free_hub_conserves_angular_momentum_and_energy():
     """Generalised-α conserves neither exactly: both errors are integration errors of a
     second-order method, a few 1e-8 at h = 0.02 s (ω h ≈ 0.2 for the first mode of the

@@ -207,6 +207,7 @@ def test_stored_free_hub_conserves_momentum_once_the_torque_stops():
     assert np.all(stored.torque[after] == 0.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_stored_data_agree_with_a_fresh_coarse_run(case):
     """A fresh refinement study on coarse levels (4, 8, 16 elements; steps 0.08, 0.04,

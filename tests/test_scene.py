@@ -62,14 +62,17 @@ def unit_cache(fmu_cache_dir) -> str:
 
 
 def _unit_cases():
-    """Every formulation of the main scene; the first and nonlinear of the others."""
+    """Every formulation of the main scene; the first and nonlinear of the others (nonlinear,
+    the largest unit, in the slow tier)."""
     for name in SCENES:
         scene = load_scene(name)
         keys = list(scene.formulations)
         if name != "kane_spinup":
             keys = [k for k in keys if k in (keys[0], "nonlinear")]
         for key in keys:
-            yield pytest.param(name, key, id=f"{name}-{key}")
+            slow = name != "kane_spinup" and key != keys[0]
+            yield pytest.param(name, key, id=f"{name}-{key}",
+                               marks=pytest.mark.slow if slow else ())  # fmt: skip
 
 
 def test_the_benchmark_cases_are_shipped() -> None:
@@ -170,6 +173,7 @@ def _run_model_exchange(path: Path, inputs, stop_time: float, steps: int, output
         shutil.rmtree(directory, ignore_errors=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("key", "stop_time", "steps"),
     [("vigneron", 8.0, 1600), ("kane", 2.0, 10000)],  # RK4 steps below the axial period

@@ -31,8 +31,13 @@ DEFAULT_ACCURACY = 1e-6
 STOP_TIME = 20.0  # the spin-up (15 s) and 5 s of steady spin
 # Kane's spin-up at 4 rad/s, every formulation; at 10 rad/s (stiffer bending: the spin
 # raises the frequencies) those without an axial field, the ones RK4 runs.
-UNITS = [("kane_spinup", key) for key in load_scene("kane_spinup").formulations] + [
-    ("kane_spinup_omega10", key) for key in ("likins", "vigneron", "banerjee")
+# The default tier runs two of these units (kane at 4 rad/s, likins at 10 rad/s), the slow
+# tier the others.
+FAST_UNITS = (("kane_spinup", "kane"), ("kane_spinup_omega10", "likins"))
+UNITS = [
+    pytest.param(*unit, id="-".join(unit), marks=() if unit in FAST_UNITS else pytest.mark.slow)
+    for unit in [("kane_spinup", key) for key in load_scene("kane_spinup").formulations]
+    + [("kane_spinup_omega10", key) for key in ("likins", "vigneron", "banerjee")]
 ]
 
 

@@ -70,6 +70,7 @@ def test_rigid_inertia_of_an_offset_tapered_beam() -> None:
     assert rigid_inertia(tapered, hub) == pytest.approx(rigid_inertia(KANE, hub) - minus)
 
 
+@pytest.mark.slow
 def test_quick_study_writes_its_tables_and_figures(tmp_path, fmu_cache_dir) -> None:
     settings = StudySettings.quick(cache_dir=str(fmu_cache_dir))
     messages: list[str] = []
