@@ -296,8 +296,10 @@ def test_commands_and_scripts_in_the_docs_take_the_options_shown(path: Path) -> 
     parser = make_parser()
     (subparsers,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
     text = path.read_text(encoding="utf-8").replace("\\\n", " ")  # continued lines
+    # the options of fmubeam itself (-q, -v, --version) come before the command
+    general = {o for a in parser._actions for o in a.option_strings} | {"-vv"}
     for match in SHOWN_COMMAND.finditer(text):
-        name, *words = [w for w in (match[1] or match[2]).split() if w != "-q"] or ["..."]
+        name, *words = [w for w in (match[1] or match[2]).split() if w not in general] or ["..."]
         if name in ("...", "…", "--help"):  # a placeholder, or the top-level help
             continue
         assert name in subparsers.choices, (path.name, match[0])

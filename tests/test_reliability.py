@@ -681,3 +681,27 @@ def test_a_process_ends_when_its_parent_is_gone(
     child = int(done.stdout.split()[0])
     leftovers.append(child)
     wait_for(lambda: not alive(child), 30, f"the orphan ending ({how})")
+
+
+def test_a_signal_during_a_deferred_step_is_raised_when_the_step_ends() -> None:
+    """Starting a compiler is such a step (``subprocess.Popen`` raising after its fork would
+    lose the child, which then outlives the interrupted build)."""
+    from fmubeam.fmu.processes import signals_deferred
+
+    class Stop(Exception):
+        pass
+
+    def stop(number: int, frame: object) -> None:
+        raise Stop
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    steps = []
+    try:
+        with pytest.raises(Stop), signals_deferred():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)  # a handler would run here
+            steps.append("finished")
+        assert steps == ["finished"]
+        assert signal.getsignal(signal.SIGTERM) is stop
+    finally:
+        signal.signal(signal.SIGTERM, previous)

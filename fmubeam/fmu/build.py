@@ -48,7 +48,7 @@ from fmubeam.fmu.cost import BuildCost, check_build_cost, estimate_build_cost
 from fmubeam.fmu.defaults import choose_solver
 from fmubeam.fmu.description import model_description_xml
 from fmubeam.fmu.files import atomic_file, locked
-from fmubeam.fmu.processes import run_isolated
+from fmubeam.fmu.processes import run_isolated, signals_deferred
 from fmubeam.fmu.solver import METHODS_HEADER, SolverSettings, methods_header
 from fmubeam.fmu.toolchain import (
     COMPILE_FLAGS,
@@ -307,10 +307,11 @@ def _run_compilers(commands: list[list[str]], output: Path, scratch: str) -> Non
     processes: list[subprocess.Popen] = []
     try:
         for command in commands:
-            processes.append(subprocess.Popen(
-                command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                env=environment, start_new_session=True,
-            ))  # fmt: skip
+            with signals_deferred():  # an interruption now would lose the started compiler
+                processes.append(subprocess.Popen(
+                    command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                    env=environment, start_new_session=True,
+                ))  # fmt: skip
         for command, process in zip(commands, processes, strict=True):
             _, errors = process.communicate()
             if process.returncode != 0:

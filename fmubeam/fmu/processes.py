@@ -9,6 +9,9 @@
   parent is killed with SIGKILL): ``prctl(PR_SET_PDEATHSIG)`` on Linux, and everywhere a
   thread that watches the parent's process id. The process receives ``signal_number``
   (SIGTERM by default), so its own handler cleans up as on a plain SIGTERM.
+- :func:`signals_deferred` holds SIGINT and SIGTERM back for a step that must not be cut
+  in two, such as starting a child whose id must be kept to kill it later: an exception
+  raised by a signal handler inside ``subprocess.Popen``, after the fork, loses the child.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import tempfile
 import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -142,3 +145,25 @@ def _watch_parent(parent: int, signal_number: int) -> None:
     while os.getppid() == parent:
         time.sleep(PARENT_POLL_SECONDS)
     os.kill(os.getpid(), signal_number)
+
+
+@contextlib.contextmanager
+def signals_deferred(numbers: tuple[int, ...] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[None]:
+    """Run the block with the signals ``numbers`` held back: one that arrives is raised
+    again, to its own handler, when the block ends. Only the main thread runs Python's
+    signal handlers, so in another thread nothing can interrupt the block: it just runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+    previous = {
+        number: signal.signal(number, lambda number, frame: received.append(number))
+        for number in numbers
+    }
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, signal.SIG_DFL if handler is None else handler)
+        for number in dict.fromkeys(received):
+            signal.raise_signal(number)
