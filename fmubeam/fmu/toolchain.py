@@ -90,7 +90,7 @@ def compiler_identity(command: tuple[str, ...]) -> str:
 
     The path is resolved through links (``cc`` -> ``/usr/bin/x86_64-linux-gnu-gcc-12``), so
     that two names of one compiler are one compiler and an upgrade is another. Asked once
-    per process and command (about 10 ms).
+    per process and command (gcc 28 ms, clang 0.1 to 0.5 s at a load average of 8).
     """
     found = shutil.which(command[0])
     path = os.path.realpath(found) if found else command[0]
