@@ -697,8 +697,10 @@ def test_input_and_parameter_changes_end_the_step_and_refresh_the_solver(
     pendulum_fmu: Path, method: int
 ) -> None:
     """The solver may be ahead of the communication point: a new torque (at 1 s) or g (at
-    2.5 s) must not reach back into a step computed with the old value, and Radau5 takes a
-    new Jacobian. Setting an input to its current value changes nothing."""
+    2.5 s) must not reach back into a step computed with the old value. Radau5 takes a new
+    Jacobian for the parameter and keeps its Jacobian for the input (the torque does not
+    enter it; Newton's own rate test would renew it). Setting an input to its current value
+    changes nothing."""
     unit = Unit(pendulum_fmu)
     values = {"solver.method": method, "solver.rtol": 1e-8, "solver.atol": 1e-8}
     changes = {100: {"torque": 2.0}, 250: {"g": 5.0}}
@@ -708,7 +710,7 @@ def test_input_and_parameter_changes_end_the_step_and_refresh_the_solver(
     np.testing.assert_allclose(states, exact[1:], atol=1e-7)
     if method == 2:  # (DOPRI5 takes several steps per communication step here: stiff)
         assert (statistics[101:250, 0] == 0).sum() > 5  # unchanged inputs: steps pass again
-        assert statistics[100, 3] >= 1 and statistics[250, 3] >= 1  # new Jacobians
+        assert statistics[100, 3] == 0 and statistics[250, 3] >= 1  # kept, then new
         assert statistics[:100, 3].sum() <= 2
 
 
@@ -966,7 +968,8 @@ def test_null_callbacks_are_refused(oscillator_fmu: Path) -> None:
         ),
         (lambda u, f: f.enterInitializationMode(), "illegal call sequence"),
         (lambda u, f: f.setDebugLogging(True, ["noSuchCategory"]), "unknown log category"),
-        (lambda u, f: f.setRealInputDerivatives([u.vr["force"]], [1], [1.0]), "not supported"),
+        (lambda u, f: f.setRealInputDerivatives([u.vr["force"]], [3], [1.0]), "allowed are 1 and 2"),
+        (lambda u, f: f.setRealInputDerivatives([u.vr["energy"]], [1], [1.0]), "is not an input"),
     ],
 )
 def test_error_paths_return_error_with_a_message(oscillator_fmu: Path, action, words: str) -> None:

@@ -33,6 +33,12 @@ def _array(c_type: str, name: str, values: list[str]) -> str:
     return f"static const {c_type} {name}[UNIT_ALLOC_SIZE({len(values)})] = {{{body}}};"
 
 
+def _derivative_input(inputs: list[UnitVariable], variable: UnitVariable) -> int:
+    """Index of the input that is the time derivative of ``variable``, or -1."""
+    found = [v.index for v in inputs if v.derivative_of == variable.index]
+    return found[0] if found else -1
+
+
 def _jacobian_lines(jacobian: JacobianPattern) -> list[str]:
     """The pattern of d xdot / dx (compressed columns) and its colouring, as C arrays."""
     colptr = [0]
@@ -144,6 +150,9 @@ def config_header(
             "unit_parameter_follows",
             [str(-1 if v.follows is None else v.follows) for v in parameters],
         ),
+        "/* the input that is the time derivative of each input (hub.alpha of hub.omega);",
+        "   -1: none */",
+        _array("int", "unit_input_derivative", [str(_derivative_input(inputs, v)) for v in inputs]),
         _array("char *const", "unit_state_names", [_c_string(v.name) for v in states]),
         _array("char *const", "unit_input_names", [_c_string(v.name) for v in inputs]),
         _array("char *const", "unit_parameter_names", [_c_string(v.name) for v in parameters]),

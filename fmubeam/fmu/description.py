@@ -205,7 +205,7 @@ def model_description_xml(
         {
             **capabilities,
             "canHandleVariableCommunicationStepSize": "true",
-            "canInterpolateInputs": "false",
+            "canInterpolateInputs": "true",
             "maxOutputDerivativeOrder": "0",
             "canRunAsynchronuously": "false",
         },

@@ -37,6 +37,7 @@ class UnitVariable:
     derivative: int | None = None  # ModelVariables index of the state (der(x) only)
     min_exclusive: bool = False  # inputs and parameters: the value must be greater than min
     follows: int | None = None  # parameters: index of the parameter it follows until set
+    derivative_of: int | None = None  # inputs: index of the input it is the derivative of
 
     @property
     def model_variables_index(self) -> int:
@@ -74,12 +75,15 @@ def unit_variables(
             unit=derivative_unit(state.unit), description=f"time derivative of {state.name}",
             derivative=state_indices[i],
         )  # fmt: skip
+    input_index = {v.name: i for i, v in enumerate(model.inputs)}
     for i, variable in enumerate(model.inputs):
+        of = variable.derivative_of
         add(
             name=variable.name, kind="input", index=i, type="Real", causality="input",
             variability="continuous", initial=None, start=variable.start, unit=variable.unit,
             nominal=variable.nominal, min=variable.min, max=variable.max,
             description=variable.description, min_exclusive=variable.min_exclusive,
+            derivative_of=None if of is None else input_index[of],
         )  # fmt: skip
     parameter_index = {v.name: i for i, v in enumerate(model.parameters)}
     for i, variable in enumerate(model.parameters):

@@ -40,6 +40,9 @@ class Variable:
     # parameters: the name of another parameter whose value this one takes until it is set
     # itself (Likins' nominal spin follows the final rate of the prescribed profile)
     follows: str | None = None
+    # inputs: the name of the input whose time derivative this one is (hub.alpha is that of
+    # hub.omega); a unit then lets the rate follow it over a communication step
+    derivative_of: str | None = None
 
     def __post_init__(self) -> None:
         if not NAME_PATTERN.match(self.name):
@@ -208,6 +211,15 @@ class Model:
                 raise ValueError(
                     f"model {self.name!r}: parameter {v.name!r} follows {v.follows!r}, "
                     "which is not another parameter of the model"
+                )
+        input_names = {v.name for v in self.inputs}
+        for v in self.inputs:
+            if v.derivative_of is not None and (
+                v.derivative_of not in input_names or v.derivative_of == v.name
+            ):
+                raise ValueError(
+                    f"model {self.name!r}: input {v.name!r} is the derivative of "
+                    f"{v.derivative_of!r}, which is not another input of the model"
                 )
 
     @property

@@ -97,15 +97,19 @@ class HubMotion:
 
 def motion_inputs(rate: str, acceleration: str, origin: str) -> tuple[Variable, ...]:
     """The nine inputs of a 3D base motion, ``hub.omega[1..3]``, ``hub.alpha[1..3]`` and
-    ``hub.accel[1..3]``, described as ``rate``, ``acceleration`` and ``origin`` + axis."""
+    ``hub.accel[1..3]``, described as ``rate``, ``acceleration`` and ``origin`` + axis;
+    ``hub.alpha[i]`` is the time derivative of ``hub.omega[i]``."""
     groups = (
-        ("omega", "rad/s", rate),
-        ("alpha", "rad/s2", acceleration),
-        ("accel", "m/s2", origin),
+        ("omega", "rad/s", rate, None),
+        ("alpha", "rad/s2", acceleration, "omega"),
+        ("accel", "m/s2", origin, None),
     )
     return tuple(
-        Variable(f"hub.{name}[{i}]", 0.0, unit, f"{text} {i}")
-        for name, unit, text in groups
+        Variable(
+            f"hub.{name}[{i}]", 0.0, unit, f"{text} {i}",
+            derivative_of=None if of is None else f"hub.{of}[{i}]",
+        )  # fmt: skip
+        for name, unit, text, of in groups
         for i in (1, 2, 3)
     )
 

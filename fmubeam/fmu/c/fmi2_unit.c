@@ -418,13 +418,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
     BEGIN(c, "fmi2SetRealInputDerivatives", MASK_fmi2SetRealInputDerivatives);
-    (void)vr;
-    (void)order;
-    (void)value;
-    if (nvr == 0) return fmi2OK;
-    return fail(inst, "fmi2SetRealInputDerivatives",
-                "not supported: inputs are held constant over a step (canInterpolateInputs "
-                "is false)");
+    return set_input_derivatives(inst, "fmi2SetRealInputDerivatives", vr, nvr, order, value);
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],

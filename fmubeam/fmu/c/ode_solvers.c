@@ -185,6 +185,14 @@ static void ode_memory_restart(OdeMemory *memory) {
     memory->dense = 0;
     memory->jacobian = 0;
     memory->factorized = 0;
+    memory->keep = 0;
+}
+
+static void ode_memory_continue(OdeMemory *memory) {
+    if (!memory->solution && !memory->keep) return; /* restarted already: nothing to keep */
+    memory->solution = 0;
+    if (memory->jacobian == 2) memory->jacobian = 1;
+    memory->keep = 1;
 }
 
 /* Does the memory hold the solution the caller's state at t_start came from? */
@@ -203,7 +211,13 @@ static int resume_or_start(const OdeProblem *problem, OdeMemory *memory, const M
                            int method, double t_start, const double *x, OdeReport *report) {
     if (continues_from_memory(memory, method, t_start)) return 0;
     if (memory->method != method) ode_memory_reset(memory);
-    ode_memory_restart(memory);
+    if (memory->keep) {
+        /* a smooth change: the predictor stays where it is still an extrapolation */
+        if (memory->dense && !(memory->t_dense < t_start)) memory->dense = 0;
+        memory->keep = 0;
+    } else {
+        ode_memory_restart(memory);
+    }
     memory->method = method;
     memory->solution = 1;
     memory->t = t_start;
@@ -247,7 +261,8 @@ static const char *ode_memory_problem(int n, const OdeMemory *m, const double *d
     const MemoryArrays a = memory_arrays(n, (double *)data, (int *)ints);
     if (m->method < ODE_METHOD_RK4 || m->method > ODE_METHOD_RADAU5 ||
         (m->solution != 0 && m->solution != 1) || (m->dense != 0 && m->dense != 1) ||
-        m->jacobian < 0 || m->jacobian > 2 || (m->factorized != 0 && m->factorized != 1)) {
+        m->jacobian < 0 || m->jacobian > 2 || (m->factorized != 0 && m->factorized != 1) ||
+        (m->keep != 0 && m->keep != 1)) {
         return "a flag of the solver memory is out of range";
     }
     if (!isfinite(m->t) || !isfinite(m->t_dense) || !finite_and_non_negative(m->h_dense) ||

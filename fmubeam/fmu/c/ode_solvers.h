@@ -68,7 +68,7 @@ typedef struct {
     int dense;             /* 1: the dense output of the last step, [t_dense, t], is held */
     int jacobian;          /* Radau5: 0 none, 1 held, 2 evaluated at the current (t, y) */
     int factorized;        /* Radau5: LU factors for the step h_factorized and that Jacobian */
-    int padding;
+    int keep;              /* 1: the next start keeps the Jacobian, factors and predictor */
     double t;              /* time of the solution held */
     double t_dense;        /* start of the last step */
     double h_dense;        /* its length */
@@ -102,6 +102,15 @@ static void ode_memory_reset(OdeMemory *memory);
  * factorisations and without a predictor; the step-size history is kept.
  */
 static void ode_memory_restart(OdeMemory *memory);
+
+/*
+ * The right-hand side changed smoothly (an input that follows its course): the next call
+ * starts from the caller's x at t_start and evaluates f there, but keeps the Jacobian (as
+ * an old one: Radau5 renews it when Newton converges slowly), its factorisations, the
+ * predictor and the step-size history. The solver's own tests (Newton's rate, the error
+ * estimate) decide whether they still fit; a change they reject costs a few steps.
+ */
+static void ode_memory_continue(OdeMemory *memory);
 
 /* Why memory (e.g. read from a serialized state) cannot be used, or NULL if it can. */
 static const char *ode_memory_problem(int n, const OdeMemory *memory, const double *data,

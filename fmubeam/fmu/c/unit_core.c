@@ -74,7 +74,7 @@ typedef int UnitStatus;
 
 /* Format of a saved FMU state (in memory and serialized). */
 #define STATE_MAGIC "FMUBEAM"
-#define STATE_FORMAT_VERSION 3u
+#define STATE_FORMAT_VERSION 4u
 
 /* Tolerance on currentCommunicationPoint against the unit's time. */
 #define TIME_TOLERANCE(t) (1e-9 * (fabs(t) > 1.0 ? fabs(t) : 1.0))
@@ -137,6 +137,16 @@ typedef struct {
     double time;
     double x[UNIT_ALLOC(UNIT_NX)];
     double u[UNIT_ALLOC(UNIT_NU)];
+    /* first and second time derivatives of the inputs set by the importer (FMI 2.0
+     * fmi2SetRealInputDerivatives), and which of them it set (bit 1: first, bit 2: second) */
+    double u_der[2][UNIT_ALLOC(UNIT_NU)];
+    int u_der_set[UNIT_ALLOC(UNIT_NU)];
+    /* a rate and its derivative input (hub.omega, hub.alpha) without importer derivatives:
+     * the inputs at the previous communication point, that step's length (0: none), the
+     * and the derivative input's slope over this step */
+    double u_previous[UNIT_ALLOC(UNIT_NU)];
+    double h_previous;
+    double u_slope[UNIT_ALLOC(UNIT_NU)];
     double p[UNIT_ALLOC(UNIT_NP)];
     int p_set[UNIT_ALLOC(UNIT_NP)]; /* set by the importer (a follower then keeps its value) */
     double solver_step;
@@ -188,6 +198,7 @@ typedef struct {
     double seed_x[UNIT_ALLOC(UNIT_NX)];
     double x_step[UNIT_ALLOC(UNIT_NX)];
     double seed_u[UNIT_ALLOC(UNIT_NU)];
+    double u_now[UNIT_ALLOC(UNIT_NU)]; /* the inputs on their course at the time evaluated */
     double seed_p[UNIT_ALLOC(UNIT_NP)];
     double dxdot[UNIT_ALLOC(UNIT_NX)];
     double dy[UNIT_ALLOC(UNIT_NY)];
@@ -347,9 +358,105 @@ static void note_rhs_change(Instance *inst) {
     inst->s.rhs_changed = 1;
 }
 
+/* An input changed: in Co-Simulation the solver goes on with its step size, Jacobian and
+ * predictor (ode_memory_continue), since a signal sampled at communication points changes
+ * there by what its course predicts plus a little; its own tests judge whether they still
+ * fit. The next step ends at the communication point. */
+static void note_input_change(Instance *inst) {
+    ode_memory_continue(&inst->s.ode_memory);
+    inst->s.rhs_changed = 1;
+}
+
 /* Bitwise comparison: any change of a value the equations read counts. */
 static int same_value(double a, double b) {
     return memcmp(&a, &b, sizeof(double)) == 0;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * The course of the inputs over a communication step
+ * ------------------------------------------------------------------------------------- */
+
+/*
+ * First and second time derivatives of input i at the unit's time (the communication
+ * point): those the importer set (FMI 2.0 input derivatives) and otherwise, for a rate
+ * whose derivative is an input too (unit_input_derivative: hub.alpha of hub.omega), that
+ * input as its first derivative and the derivative input's slope as its second; the
+ * derivative input itself changes at its slope (u_slope, see estimate_slopes). Other
+ * inputs are held. Only Co-Simulation steps: in Model Exchange the importer sets the
+ * inputs at each time it evaluates.
+ */
+static void input_course(const Instance *inst, int i, double *d1, double *d2) {
+    const int set = inst->s.u_der_set[i], derivative = unit_input_derivative[i];
+    const double slope = inst->s.u_slope[i];
+    if (derivative >= 0 && !(set & 1)) {
+        *d1 = inst->s.u[derivative];
+        *d2 = (inst->s.u_der_set[derivative] & 1) ? inst->s.u_der[0][derivative]
+                                                  : inst->s.u_slope[derivative];
+        return;
+    }
+    *d1 = (set & 1) ? inst->s.u_der[0][i] : slope;
+    *d2 = (set & 2) ? inst->s.u_der[1][i] : 0.0;
+}
+
+/*
+ * At the start of a communication step: the slope of each derivative input whose rate is
+ * an input too and for which the importer gave no derivatives, from the cubic that matches
+ * the rate and its derivative at the previous and this communication point (the rate's
+ * second derivative at this point: exact for cubics, so the derivative input's error over
+ * a step is third order in the step). That is what the two inputs say about their own
+ * course. A pair is smooth over the previous step when the rate's change agrees with the
+ * trapezoidal integral of its derivative to within a quarter of the derivative's change
+ * there (a sampled smooth signal: second order against first; a jump of the derivative:
+ * half of it). Where a pair jumped, or there is no previous point, its slope is 0 (the
+ * derivative input is held over the step); returns 1 if any pair jumped, so that the
+ * solver starts afresh.
+ */
+static int estimate_slopes(Instance *inst) {
+    int jumped = 0;
+    const double h = inst->s.h_previous;
+    const double *u = inst->s.u, *before = inst->s.u_previous;
+    for (int i = 0; i < UNIT_NU; i++) {
+        const int j = unit_input_derivative[i];
+        if (j < 0) continue;
+        inst->s.u_slope[j] = 0.0;
+        if (inst->s.u_der_set[i] || inst->s.u_der_set[j] || !(h > 0.0)) continue;
+        const double mismatch = fabs(u[i] - before[i] - 0.5 * h * (before[j] + u[j]));
+        const double rounding = 8.0 * DBL_EPSILON *
+                                (fabs(u[i]) + fabs(before[i]) + h * (fabs(u[j]) + fabs(before[j])));
+        if (mismatch > 0.25 * h * fabs(u[j] - before[j]) + rounding) {
+            jumped = 1;
+            continue;
+        }
+        inst->s.u_slope[j] = (6.0 * (before[i] - u[i]) / h + 2.0 * before[j] + 4.0 * u[j]) / h;
+    }
+    return jumped;
+}
+
+/* The inputs at time t on their course from the communication point (Taylor polynomial of
+ * second order); Model Exchange and the communication point itself: the inputs as set. */
+static const double *inputs_at(Instance *inst, double t) {
+    const double tau = t - inst->s.time;
+    if (inst->type != UNIT_CO_SIMULATION || tau == 0.0) return inst->s.u;
+    for (int i = 0; i < UNIT_NU; i++) {
+        double d1, d2;
+        input_course(inst, i, &d1, &d2);
+        inst->u_now[i] = inst->s.u[i] + tau * (d1 + 0.5 * tau * d2);
+    }
+    return inst->u_now;
+}
+
+/* After a step of length h: the inputs and the derivatives the importer set move along
+ * their course to the new communication point, so an input the importer does not set again
+ * goes on as it was (and one set again to its predicted value changes nothing). */
+static void advance_inputs(Instance *inst, double h) {
+    double moved[UNIT_ALLOC(UNIT_NU)];
+    for (int i = 0; i < UNIT_NU; i++) {
+        double d1, d2;
+        input_course(inst, i, &d1, &d2);
+        moved[i] = inst->s.u[i] + h * (d1 + 0.5 * h * d2);
+        if ((inst->s.u_der_set[i] & 3) == 3) inst->s.u_der[0][i] += h * inst->s.u_der[1][i];
+    }
+    memcpy(inst->s.u, moved, sizeof(moved));
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -369,7 +476,7 @@ static int call_generated(Instance *inst, GeneratedFunction function, int memory
     casadi_real *res[UNIT_ALLOC(UNIT_SZ_RES)];
     arg[0] = t;
     arg[1] = x;
-    arg[2] = inst->s.u;
+    arg[2] = inputs_at(inst, *t);
     arg[3] = inst->s.p;
     for (int k = 0; k < n_extra; k++) arg[4 + k] = extra[k];
     res[0] = result;
@@ -804,7 +911,7 @@ static UnitStatus set_real(Instance *inst, const char *f, unsigned int vr, doubl
                 return out_of_range(inst, f, unit_input_names[i], v, unit_input_min[i],
                                     unit_input_max[i], unit_input_min_exclusive[i]);
             }
-            if (!same_value(v, inst->s.u[i])) note_rhs_change(inst);
+            if (!same_value(v, inst->s.u[i])) note_input_change(inst);
             inst->s.u[i] = v;
             return UNIT_OK;
         case REAL_PARAMETER:
@@ -852,6 +959,44 @@ static UnitStatus set_real(Instance *inst, const char *f, unsigned int vr, doubl
     /* the solver goes on from this communication point with the new setting */
     if (!same_value(v, *setting)) ode_memory_restart(&inst->s.ode_memory);
     *setting = v;
+    return UNIT_OK;
+}
+
+/* Time derivatives (order 1 or 2) of inputs, from the communication point on (FMI 2.0
+ * fmi2SetRealInputDerivatives); they hold until set again and move along with the step. */
+static UnitStatus set_input_derivatives(Instance *inst, const char *f, const unsigned int vr[],
+                                        size_t nvr, const int order[], const double value[]) {
+    if (inst->type != UNIT_CO_SIMULATION) {
+        return fail(inst, f, "input derivatives are for Co-Simulation; in Model Exchange the "
+                    "importer sets the inputs at each time it evaluates");
+    }
+    if (nvr > 0 && (!vr || !order || !value)) return fail(inst, f, "vr, order or value is NULL");
+    for (size_t k = 0; k < nvr; k++) {
+        int i;
+        if (real_kind(vr[k], &i) != REAL_INPUT) {
+            return fail(inst, f, "value reference %u is not an input (inputs are %u to %u)",
+                        vr[k], UNIT_VR_INPUT0, UNIT_VR_INPUT0 + UNIT_NU - 1);
+        }
+        if (order[k] != 1 && order[k] != 2) {
+            return fail(inst, f, "order %d of the derivative of %s: allowed are 1 and 2",
+                        order[k], unit_input_names[i]);
+        }
+        if (!isfinite(value[k])) {
+            return fail(inst, f, "derivative of order %d of %s is not finite", order[k],
+                        unit_input_names[i]);
+        }
+    }
+    for (size_t k = 0; k < nvr; k++) {
+        int i;
+        real_kind(vr[k], &i);
+        const int bit = order[k];
+        double *slot = &inst->s.u_der[order[k] - 1][i];
+        if (!same_value(value[k], *slot) || !(inst->s.u_der_set[i] & bit)) {
+            note_input_change(inst);
+        }
+        *slot = value[k];
+        inst->s.u_der_set[i] |= bit;
+    }
     return UNIT_OK;
 }
 
@@ -1146,6 +1291,9 @@ static const char *state_content_problem(Instance *inst, const UnitState *s) {
         return "the FMU state is damaged: unknown phase";
     }
     if (!isfinite(s->time) || !finite_all(s->x, UNIT_NX) || !finite_all(s->u, UNIT_NU) ||
+        !finite_all(s->u_der[0], UNIT_NU) || !finite_all(s->u_der[1], UNIT_NU) ||
+        !finite_all(s->u_previous, UNIT_NU) ||
+        !finite_all(s->u_slope, UNIT_NU) || !finite_and_non_negative(s->h_previous) ||
         !finite_all(s->p, UNIT_NP)) {
         return "the FMU state is damaged: time, a state, an input or a parameter is not finite";
     }
@@ -1156,6 +1304,11 @@ static const char *state_content_problem(Instance *inst, const UnitState *s) {
     }
     if (!flags_all(s->p_set, UNIT_NP)) {
         return "the FMU state is damaged: a parameter's set flag is neither 0 nor 1";
+    }
+    for (int i = 0; i < UNIT_NU; i++) {
+        if (s->u_der_set[i] < 0 || s->u_der_set[i] > 3) {
+            return "the FMU state is damaged: an input derivative's set flags are not 0 to 3";
+        }
     }
     if (!UNIT_SOLVER_STEP_OK(s->solver_step) || !UNIT_SOLVER_RTOL_OK(s->solver_rtol) ||
         !UNIT_SOLVER_ATOL_OK(s->solver_atol) || !UNIT_SOLVER_METHOD_OK(s->solver_method) ||
@@ -1469,6 +1622,7 @@ static UnitStatus do_step(Instance *inst, const char *f, double t0, double h, in
     /* Steps may pass the communication point only when nothing outside the unit changed
      * the right-hand side since the last step; the solver then keeps what it computed
      * beyond it. Without reuse it restarts at every communication point. */
+    if (estimate_slopes(inst)) note_rhs_change(inst); /* a jump: a fresh start */
     settings.pass_end = inst->s.solver_reuse && !inst->s.rhs_changed;
     settings.t_limit = inst->s.stop_time;
     if (!inst->s.solver_reuse) ode_memory_restart(&inst->s.ode_memory);
@@ -1494,6 +1648,9 @@ static UnitStatus do_step(Instance *inst, const char *f, double t0, double h, in
                     "%s", f, t0, t1, t0, report.message);
         return UNIT_DISCARD;
     }
+    memcpy(inst->s.u_previous, inst->s.u, sizeof(inst->s.u_previous));
+    inst->s.h_previous = h;
+    advance_inputs(inst, h);
     inst->s.time = t1;
     inst->s.last_step_status = UNIT_OK;
     inst->s.rhs_changed = 0;

@@ -251,8 +251,23 @@ class CoSimulation:
                     unit.references([c.target_variable for c in targets]),
                     np.array([self._source_index[(c.source, c.source_variable)] for c in targets]),
                 )
+        for name in self._writes:
+            self._hold_inputs(name)
         self.statistics = CoSimulationStatistics()
         self._has_run = False
+
+    def _hold_inputs(self, name: str) -> None:
+        """The master sets one value per input that stands for the whole macro step (for the
+        linear methods its mean over the step), so an FMI 2.0 unit that would otherwise
+        follow its inputs' course (a rate along its derivative input) is told to hold them:
+        first input derivatives 0."""
+        unit = self.units[name]
+        if unit.fmi_version != 2 or not unit.model_description.coSimulation.canInterpolateInputs:
+            return
+        targets = [c.target_variable for c in self.system.connections if c.target == name]
+        references = [unit.variables[v].valueReference for v in targets]
+        self._call(name, "hold the inputs of", unit.fmu.setRealInputDerivatives, references,
+                   [1] * len(references), [0.0] * len(references))  # fmt: skip
 
     # -- coupling values -------------------------------------------------------------
     def read_sources(
