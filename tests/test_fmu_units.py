@@ -968,7 +968,10 @@ def test_null_callbacks_are_refused(oscillator_fmu: Path) -> None:
         ),
         (lambda u, f: f.enterInitializationMode(), "illegal call sequence"),
         (lambda u, f: f.setDebugLogging(True, ["noSuchCategory"]), "unknown log category"),
-        (lambda u, f: f.setRealInputDerivatives([u.vr["force"]], [3], [1.0]), "allowed are 1 and 2"),
+        (
+            lambda u, f: f.setRealInputDerivatives([u.vr["force"]], [3], [1.0]),
+            "allowed are 1 and 2",
+        ),
         (lambda u, f: f.setRealInputDerivatives([u.vr["energy"]], [1], [1.0]), "is not an input"),
     ],
 )

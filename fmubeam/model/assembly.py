@@ -625,8 +625,7 @@ def _state_variables(request: Request, axial_states: bool = True) -> list[Variab
 INPUTS = {
     "input": (
         Variable("hub.omega", 0.0, "rad/s", "hub spin rate"),
-        Variable("hub.alpha", 0.0, "rad/s2", "hub spin acceleration",
-                 derivative_of="hub.omega"),  # fmt: skip
+        Variable("hub.alpha", 0.0, "rad/s2", "hub spin acceleration", derivative_of="hub.omega"),
     ),
     "input3d": motion_inputs(
         "hub angular velocity",

@@ -106,9 +106,12 @@ def motion_inputs(rate: str, acceleration: str, origin: str) -> tuple[Variable, 
     )
     return tuple(
         Variable(
-            f"hub.{name}[{i}]", 0.0, unit, f"{text} {i}",
+            f"hub.{name}[{i}]",
+            0.0,
+            unit,
+            f"{text} {i}",
             derivative_of=None if of is None else f"hub.{of}[{i}]",
-        )  # fmt: skip
+        )
         for name, unit, text, of in groups
         for i in (1, 2, 3)
     )
