@@ -909,7 +909,9 @@ static OdeStatus integrate_radau5(const OdeProblem *problem, const OdeSettings *
 
             int converged = 0;
             for (;;) {
-                if (!(memory->factorized && memory->h_factorized == h)) {
+                /* a step cut to land on a communication point differs from the last
+                 * one by rounding only: its factors serve Newton as well */
+                if (!(memory->factorized && fabs(memory->h_factorized - h) <= 1e-9 * h)) {
                     memory->factorized = 0;
                     if (radau_factor(tab, &rw, h, report) != 0) break;
                     memory->factorized = 1;

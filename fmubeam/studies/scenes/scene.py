@@ -215,11 +215,15 @@ class Scene:
         ``held`` (a Co-Simulation unit, which holds each input over a step): the row at
         t_k is the signal's mean over [t_k, t_k+1], so each step gets the exact impulse;
         the value at t_k held over the step would lag the signal by half a step (on
-        Kane's free hub, 2.5e-3 rad/s of hub rate and twice the tip error). Otherwise
-        (an importer that interpolates between rows): the values at the points.
+        Kane's free hub, 2.5e-3 rad/s of hub rate and twice the tip error). A rate and its
+        derivative input (``hub.omega``, ``hub.alpha``) are not held: the unit follows their
+        course from the values at the points, so those get the values at the points.
+        Otherwise (an importer that interpolates between rows): the values at the points.
         """
         if not model.inputs:
             return None
+        pairs = {v.derivative_of for v in model.inputs if v.derivative_of is not None}
+        pairs |= {v.name for v in model.inputs if v.derivative_of is not None}
         times = time_grid(0.0, self.stop_time, self.output_interval)
         table = np.zeros(
             times.size, dtype=[("time", float)] + [(n, float) for n in model.input_names]
@@ -227,7 +231,8 @@ class Scene:
         table["time"] = times
         for variable in model.inputs:
             signal = self.inputs.get(variable.name, _constant(variable.start))
-            table[variable.name] = signal.step_averages(times) if held else signal(times)
+            averaged = held and variable.name not in pairs
+            table[variable.name] = signal.step_averages(times) if averaged else signal(times)
         return table
 
     def input_functions(self, model: Model) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
