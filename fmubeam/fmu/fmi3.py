@@ -183,6 +183,13 @@ def _variable_element(group: Fmi3Variable, by_vr: dict[int, Fmi3Variable]) -> ET
     if first.derivative is not None:
         state_vr = first.derivative - 1  # ModelVariables index (FMI 2.0) -> value reference
         attributes["derivative"] = str(by_vr[state_vr].value_reference)
+    if first.derivative_of is not None:  # an input that is the time derivative of another
+        rate = next(
+            g
+            for g in by_vr.values()
+            if any(e.kind == "input" and e.index == first.derivative_of for e in g.elements)
+        )
+        attributes["derivative"] = str(rate.value_reference)
     element = ET.Element(group.type, attributes)
     if group.array:
         ET.SubElement(element, "Dimension", start=str(group.size))
