@@ -51,28 +51,30 @@ def run_rate(path: Path, h: float, omega, alpha, stop: float = 5.0) -> np.ndarra
 
 
 def test_a_sampled_rate_and_its_derivative_integrate_at_third_order(integrator_fmu) -> None:
-    """omega = sin t, alpha = cos t sampled every h: the rate's course over a step (its
-    derivative input, and that input's slope from the cubic through the last two points)
-    integrates to theta = 1 - cos t with an error of order h^3 (a held rate: order 1).
-    Halving h must divide the error by about 8; at h = 0.1 it is near T h^3 / 24."""
+    """omega = 1 - cos t, alpha = sin t (from rest) sampled every h: the rate's course over
+    a step (its derivative input, and that input's slope from the cubic through the last
+    two points) integrates to theta = t - sin t with an error of order h^3 (a held rate:
+    order 1). Halving h must divide the error by about 8; at h = 0.1 it is near T h^3 / 24."""
     errors = []
     for h in (0.1, 0.05):
-        t, theta = run_rate(integrator_fmu, h, np.sin, np.cos)
-        errors.append(np.max(np.abs(theta - (1 - np.cos(t)))))
+        t, theta = run_rate(integrator_fmu, h, lambda s: 1 - np.cos(s), np.sin)
+        errors.append(np.max(np.abs(theta - (t - np.sin(t)))))
     assert errors[0] < 5.0 * 0.1**3 / 24 * 5.0
     assert errors[0] / errors[1] > 6.0
 
 
 def test_a_jump_of_the_derivative_input_is_held_not_extrapolated(integrator_fmu) -> None:
     """alpha jumps from 0 to 1 at t = 1 with omega = max(t - 1, 0): the slope the last two
-    points would imply is 4/h, so extrapolating it would overshoot; the unit holds alpha
-    over the step after the jump and theta = (t - 1)^2 / 2 after it, to the solver's
-    tolerance."""
+    points would imply is 4/h, so extrapolating it would overshoot. The unit holds the pair
+    over the step after the jump (the rate's change no longer matches its derivative) and
+    follows it again from the next point: theta = (t - 1)^2 / 2 - h^2 / 2 after t = 1 + h
+    (the held step's lag, h^2 / 2), to the solver's tolerance."""
     h = 0.1
     t, theta = run_rate(integrator_fmu, h, lambda s: np.maximum(s - 1.0, 0.0),
                         lambda s: (s >= 1.0 - 1e-9).astype(float))  # fmt: skip
-    exact = 0.5 * np.maximum(t - 1.0, 0.0) ** 2
-    np.testing.assert_allclose(theta, exact, atol=1e-9)
+    after = t >= 1.0 + h - 1e-9
+    np.testing.assert_allclose(theta[t <= 1.0 + 1e-9], 0.0, atol=1e-9)
+    np.testing.assert_allclose(theta[after], 0.5 * (t[after] - 1.0) ** 2 - h**2 / 2, atol=1e-9)
 
 
 def test_fmi2_input_derivatives_give_the_input_its_taylor_course(integrator_fmu) -> None:

@@ -143,10 +143,12 @@ typedef struct {
     int u_der_set[UNIT_ALLOC(UNIT_NU)];
     /* a rate and its derivative input (hub.omega, hub.alpha) without importer derivatives:
      * the inputs at the previous communication point, that step's length (0: none), the
-     * and the derivative input's slope over this step */
+     * the derivative input's slope over this step and whether the rate follows its
+     * derivative over this step (1) or is held (0) */
     double u_previous[UNIT_ALLOC(UNIT_NU)];
     double h_previous;
     double u_slope[UNIT_ALLOC(UNIT_NU)];
+    int u_follows[UNIT_ALLOC(UNIT_NU)];
     double p[UNIT_ALLOC(UNIT_NP)];
     int p_set[UNIT_ALLOC(UNIT_NP)]; /* set by the importer (a follower then keeps its value) */
     double solver_step;
@@ -379,16 +381,16 @@ static int same_value(double a, double b) {
 /*
  * First and second time derivatives of input i at the unit's time (the communication
  * point): those the importer set (FMI 2.0 input derivatives) and otherwise, for a rate
- * whose derivative is an input too (unit_input_derivative: hub.alpha of hub.omega), that
- * input as its first derivative and the derivative input's slope as its second; the
- * derivative input itself changes at its slope (u_slope, see estimate_slopes). Other
- * inputs are held. Only Co-Simulation steps: in Model Exchange the importer sets the
+ * whose derivative is an input too (unit_input_derivative: hub.alpha of hub.omega) and
+ * that follows it over this step (u_follows, see estimate_slopes), that input as its first
+ * derivative and the derivative input's slope as its second; the derivative input itself
+ * changes at its slope (u_slope). Other inputs are held. Only Co-Simulation steps: in Model Exchange the importer sets the
  * inputs at each time it evaluates.
  */
 static void input_course(const Instance *inst, int i, double *d1, double *d2) {
     const int set = inst->s.u_der_set[i], derivative = unit_input_derivative[i];
     const double slope = inst->s.u_slope[i];
-    if (derivative >= 0 && !(set & 1)) {
+    if (derivative >= 0 && !(set & 1) && inst->s.u_follows[i]) {
         *d1 = inst->s.u[derivative];
         *d2 = (inst->s.u_der_set[derivative] & 1) ? inst->s.u_der[0][derivative]
                                                   : inst->s.u_slope[derivative];
@@ -405,11 +407,14 @@ static void input_course(const Instance *inst, int i, double *d1, double *d2) {
  * second derivative at this point: exact for cubics, so the derivative input's error over
  * a step is third order in the step). That is what the two inputs say about their own
  * course. A pair is smooth over the previous step when the rate's change agrees with the
- * trapezoidal integral of its derivative to within a quarter of the derivative's change
- * there (a sampled smooth signal: second order against first; a jump of the derivative:
- * half of it). Where a pair jumped, or there is no previous point, its slope is 0 (the
- * derivative input is held over the step); returns 1 if any pair jumped, so that the
- * solver starts afresh.
+ * trapezoidal integral of its derivative to within a quarter of the larger of the rate's
+ * change and h times the derivative's (a sampled smooth signal: third order against
+ * first; a jump of the derivative: half of h times the jump; a rate held while its
+ * derivative is not zero: all of it). Where a pair jumped or does not agree with itself (a rate held while its
+ * derivative is not zero), both are held over the step as set; returns 1 if any pair
+ * jumped, so that the solver starts afresh. Over the first step (no previous point yet)
+ * both are held too: a pair that starts with a derivative α0 not zero is off by α0 h^2 / 2
+ * in the rate's integral (the importer's input derivatives avoid that).
  */
 static int estimate_slopes(Instance *inst) {
     int jumped = 0;
@@ -419,15 +424,18 @@ static int estimate_slopes(Instance *inst) {
         const int j = unit_input_derivative[i];
         if (j < 0) continue;
         inst->s.u_slope[j] = 0.0;
+        inst->s.u_follows[i] = 0;
         if (inst->s.u_der_set[i] || inst->s.u_der_set[j] || !(h > 0.0)) continue;
         const double mismatch = fabs(u[i] - before[i] - 0.5 * h * (before[j] + u[j]));
         const double rounding = 8.0 * DBL_EPSILON *
                                 (fabs(u[i]) + fabs(before[i]) + h * (fabs(u[j]) + fabs(before[j])));
-        if (mismatch > 0.25 * h * fabs(u[j] - before[j]) + rounding) {
+        const double change = fmax(h * fabs(u[j] - before[j]), fabs(u[i] - before[i]));
+        if (mismatch > 0.25 * change + rounding) {
             jumped = 1;
             continue;
         }
         inst->s.u_slope[j] = (6.0 * (before[i] - u[i]) / h + 2.0 * before[j] + 4.0 * u[j]) / h;
+        inst->s.u_follows[i] = 1;
     }
     return jumped;
 }
@@ -1308,6 +1316,9 @@ static const char *state_content_problem(Instance *inst, const UnitState *s) {
     for (int i = 0; i < UNIT_NU; i++) {
         if (s->u_der_set[i] < 0 || s->u_der_set[i] > 3) {
             return "the FMU state is damaged: an input derivative's set flags are not 0 to 3";
+        }
+        if (s->u_follows[i] != 0 && s->u_follows[i] != 1) {
+            return "the FMU state is damaged: an input's course flag is neither 0 nor 1";
         }
     }
     if (!UNIT_SOLVER_STEP_OK(s->solver_step) || !UNIT_SOLVER_RTOL_OK(s->solver_rtol) ||
