@@ -67,13 +67,17 @@ def test_the_choice_follows_the_stiffness() -> None:
     hub = HubMotion(kind="spinup", Omega_s=4.0, T_s=15.0)
     soft = build_model("vigneron", "kane1987", hub, Modes(inplane=2), outputs=("tip.v",))
     stiff = build_model("kane", "kane1987", hub, Modes(inplane=2, axial=1), outputs=("tip.v",))
-    assert choose_solver(soft).settings == SolverSettings(method=SolverMethod.RK4, substeps=1)
+    assert choose_solver(soft).settings == SolverSettings(
+        method=SolverMethod.RK4, substeps=1, step=soft.output_interval
+    )
     assert choose_solver(stiff).settings.method == SolverMethod.RADAU5
     assert 700 < largest_eigenvalue(stiff) < 800
     # a coarser communication step needs more RK4 substeps, and then Radau5
     assert choose_solver(soft, 0.02).settings.substeps == math.ceil(
         0.02 * largest_eigenvalue(soft) / RK4_STABLE
     )
+    # and its steps are no longer than the stable one whatever the communication step
+    assert choose_solver(soft, 0.02).settings.step * largest_eigenvalue(soft) <= RK4_STABLE
     assert choose_solver(soft, 1.0).settings.method == SolverMethod.RADAU5
     with pytest.raises(ValueError, match="communication step"):
         choose_solver(soft, 0.0)

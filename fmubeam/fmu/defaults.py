@@ -7,7 +7,8 @@ time is 2 T_s, that is the spun-up hub at full rate). The largest eigenvalue mag
 stability region, whatever accuracy is asked. With the communication step h (the model's
 output interval):
 
-- RK4 with ``ceil(h |λ| / RK4_STABLE)`` substeps when that is at most
+- RK4 with ``ceil(h |λ| / RK4_STABLE)`` substeps (and that step as ``solver.step``, the
+  largest, so a longer communication step takes more steps) when that is at most
   :data:`RK4_MOST_SUBSTEPS` (RK4 is stable up to h |λ| = 2.83 on the imaginary axis,
   where the undamped vibration modes of a beam lie; :data:`RK4_STABLE` keeps a margin);
 - Radau IIA (order 5, implicit) at the unit's default tolerances otherwise: its cost
@@ -102,7 +103,9 @@ def choose_solver(model: Model, interval: float | None = None) -> SolverChoice:
     largest = largest_eigenvalue(model)
     substeps = max(1, math.ceil(step * largest / RK4_STABLE))
     if substeps <= RK4_MOST_SUBSTEPS:
-        settings = SolverSettings(method=SolverMethod.RK4, substeps=substeps)
+        # the step too, so that a longer communication step (FMPy's default is the stop
+        # time / 500) takes more RK4 steps rather than leaving the stability region
+        settings = SolverSettings(method=SolverMethod.RK4, substeps=substeps, step=step / substeps)
     else:
         settings = SolverSettings(method=SolverMethod.RADAU5)
     return SolverChoice(settings=settings, largest_eigenvalue=largest, interval=step)
