@@ -45,7 +45,7 @@ from fmubeam.fmu.codegen import (
 )
 from fmubeam.fmu.config import CONFIG_HEADER, config_header
 from fmubeam.fmu.cost import BuildCost, check_build_cost, estimate_build_cost
-from fmubeam.fmu.defaults import choose_solver
+from fmubeam.fmu.defaults import choose_solver, model_exchange_note
 from fmubeam.fmu.description import model_description_xml
 from fmubeam.fmu.files import atomic_file, locked
 from fmubeam.fmu.processes import run_isolated
@@ -211,11 +211,19 @@ def generate_unit_sources(
     fmi_version = check_fmi_version(fmi_version)
     identifier = checked_identifier(model, model_identifier)
     settings = SolverSettings.from_values(solver)
-    note = ""
-    if settings.method is None:
+    try:
         choice = choose_solver(model)
+    except ValueError:  # the stiffness cannot be estimated: fine when a method is given
+        if settings.method is None:
+            raise
+        choice = None
+    # the description is one sentence without its full stop; the notes follow it
+    note = "" if model.description.endswith(".") else "."
+    if choice is not None:
+        note += " " + model_exchange_note(model, choice.largest_eigenvalue, derivatives)
+    if settings.method is None:
         settings = choice.settings.updated(settings)
-        note = f" Default solver, chosen from the model's stiffness: {choice.reason}."
+        note += f" Default solver, chosen from the model's stiffness: {choice.reason}."
     variables = unit_variables(model, settings)
     groups = fmi3.fmi3_variables(variables) if fmi_version == 3 else []
     equations = generate_equations(model, identifier, derivatives=derivatives)

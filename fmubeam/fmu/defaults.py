@@ -67,6 +67,24 @@ class SolverChoice:
         )
 
 
+def model_exchange_note(model: Model, largest: float, derivatives: bool) -> str:
+    """What the unit's description says about its Model Exchange interface: how stiff the
+    state equations are an importer's solver integrates, and what makes them less so."""
+    text = (
+        f"Model Exchange: largest |eigenvalue| {largest:.3g} 1/s, so an explicit solver "
+        f"needs steps below {RK4_STABLE / largest if largest > 0 else math.inf:.2g} s"
+    )
+    summary = model.summary
+    if summary is not None and summary.axial_field == "dynamic":
+        text += (
+            " (the axial field's states; built with axial_field = quasi_static the unit has "
+            "no axial states and suits an importer's default solver)"
+        )
+    if derivatives:
+        text += "; directional derivatives give an implicit solver its Jacobian"
+    return text + "."
+
+
 def linearisation_points(model: Model) -> list[float]:
     """The times of the two linearisations: t = 0 and half the stop time."""
     return [0.0, 0.5 * float(model.stop_time)]
