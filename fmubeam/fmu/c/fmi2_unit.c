@@ -414,6 +414,44 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
  * Co-Simulation
  * ------------------------------------------------------------------------------------- */
 
+/* Time derivatives (order 1 or 2) of inputs, from the communication point on (FMI 2.0
+ * fmi2SetRealInputDerivatives); they hold until set again and move along with the step. */
+static UnitStatus set_input_derivatives(Instance *inst, const char *f, const unsigned int vr[],
+                                        size_t nvr, const int order[], const double value[]) {
+    if (inst->type != UNIT_CO_SIMULATION) {
+        return fail(inst, f, "input derivatives are for Co-Simulation; in Model Exchange the "
+                    "importer sets the inputs at each time it evaluates");
+    }
+    if (nvr > 0 && (!vr || !order || !value)) return fail(inst, f, "vr, order or value is NULL");
+    for (size_t k = 0; k < nvr; k++) {
+        int i;
+        if (real_kind(vr[k], &i) != REAL_INPUT) {
+            return fail(inst, f, "value reference %u is not an input (inputs are %u to %u)",
+                        vr[k], UNIT_VR_INPUT0, UNIT_VR_INPUT0 + UNIT_NU - 1);
+        }
+        if (order[k] != 1 && order[k] != 2) {
+            return fail(inst, f, "order %d of the derivative of %s: allowed are 1 and 2",
+                        order[k], unit_input_names[i]);
+        }
+        if (!isfinite(value[k])) {
+            return fail(inst, f, "derivative of order %d of %s is not finite", order[k],
+                        unit_input_names[i]);
+        }
+    }
+    for (size_t k = 0; k < nvr; k++) {
+        int i;
+        real_kind(vr[k], &i);
+        const int bit = order[k];
+        double *slot = &inst->s.u_der[order[k] - 1][i];
+        if (!same_value(value[k], *slot) || !(inst->s.u_der_set[i] & bit)) {
+            note_input_change(inst);
+        }
+        *slot = value[k];
+        inst->s.u_der_set[i] |= bit;
+    }
+    return UNIT_OK;
+}
+
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {

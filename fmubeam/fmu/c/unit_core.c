@@ -464,7 +464,7 @@ static void advance_inputs(Instance *inst, double h) {
         moved[i] = inst->s.u[i] + h * (d1 + 0.5 * h * d2);
         if ((inst->s.u_der_set[i] & 3) == 3) inst->s.u_der[0][i] += h * inst->s.u_der[1][i];
     }
-    memcpy(inst->s.u, moved, sizeof(moved));
+    for (int i = 0; i < UNIT_NU; i++) inst->s.u[i] = moved[i];
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -967,44 +967,6 @@ static UnitStatus set_real(Instance *inst, const char *f, unsigned int vr, doubl
     /* the solver goes on from this communication point with the new setting */
     if (!same_value(v, *setting)) ode_memory_restart(&inst->s.ode_memory);
     *setting = v;
-    return UNIT_OK;
-}
-
-/* Time derivatives (order 1 or 2) of inputs, from the communication point on (FMI 2.0
- * fmi2SetRealInputDerivatives); they hold until set again and move along with the step. */
-static UnitStatus set_input_derivatives(Instance *inst, const char *f, const unsigned int vr[],
-                                        size_t nvr, const int order[], const double value[]) {
-    if (inst->type != UNIT_CO_SIMULATION) {
-        return fail(inst, f, "input derivatives are for Co-Simulation; in Model Exchange the "
-                    "importer sets the inputs at each time it evaluates");
-    }
-    if (nvr > 0 && (!vr || !order || !value)) return fail(inst, f, "vr, order or value is NULL");
-    for (size_t k = 0; k < nvr; k++) {
-        int i;
-        if (real_kind(vr[k], &i) != REAL_INPUT) {
-            return fail(inst, f, "value reference %u is not an input (inputs are %u to %u)",
-                        vr[k], UNIT_VR_INPUT0, UNIT_VR_INPUT0 + UNIT_NU - 1);
-        }
-        if (order[k] != 1 && order[k] != 2) {
-            return fail(inst, f, "order %d of the derivative of %s: allowed are 1 and 2",
-                        order[k], unit_input_names[i]);
-        }
-        if (!isfinite(value[k])) {
-            return fail(inst, f, "derivative of order %d of %s is not finite", order[k],
-                        unit_input_names[i]);
-        }
-    }
-    for (size_t k = 0; k < nvr; k++) {
-        int i;
-        real_kind(vr[k], &i);
-        const int bit = order[k];
-        double *slot = &inst->s.u_der[order[k] - 1][i];
-        if (!same_value(value[k], *slot) || !(inst->s.u_der_set[i] & bit)) {
-            note_input_change(inst);
-        }
-        *slot = value[k];
-        inst->s.u_der_set[i] |= bit;
-    }
     return UNIT_OK;
 }
 
