@@ -143,8 +143,8 @@ typedef struct {
     int u_der_set[UNIT_ALLOC(UNIT_NU)];
     /* a rate and its derivative input (hub.omega, hub.alpha) without importer derivatives:
      * the inputs at the previous communication point, that step's length (0: none), the
-     * the derivative input's slope over this step and whether the rate follows its
-     * derivative over this step (1) or is held (0) */
+     * derivative input's slope over this step and whether the rate follows its derivative
+     * over this step (1) or is held (0) */
     double u_previous[UNIT_ALLOC(UNIT_NU)];
     double h_previous;
     double u_slope[UNIT_ALLOC(UNIT_NU)];
@@ -384,8 +384,8 @@ static int same_value(double a, double b) {
  * whose derivative is an input too (unit_input_derivative: hub.alpha of hub.omega) and
  * that follows it over this step (u_follows, see estimate_slopes), that input as its first
  * derivative and the derivative input's slope as its second; the derivative input itself
- * changes at its slope (u_slope). Other inputs are held. Only Co-Simulation steps: in Model Exchange the importer sets the
- * inputs at each time it evaluates.
+ * changes at its slope (u_slope). Other inputs are held. Only Co-Simulation steps: in
+ * Model Exchange the importer sets the inputs at each time it evaluates.
  */
 static void input_course(const Instance *inst, int i, double *d1, double *d2) {
     const int set = inst->s.u_der_set[i], derivative = unit_input_derivative[i];
@@ -410,34 +410,43 @@ static void input_course(const Instance *inst, int i, double *d1, double *d2) {
  * trapezoidal integral of its derivative to within a quarter of the larger of the rate's
  * change and h times the derivative's (a sampled smooth signal: third order against
  * first; a jump of the derivative: half of h times the jump; a rate held while its
- * derivative is not zero: all of it). Where a pair jumped or does not agree with itself (a rate held while its
- * derivative is not zero), both are held over the step as set; returns 1 if any pair
- * jumped, so that the solver starts afresh. Over the first step (no previous point yet)
- * both are held too: a pair that starts with a derivative α0 not zero is off by α0 h^2 / 2
- * in the rate's integral (the importer's input derivatives avoid that).
+ * derivative is not zero: all of it). A pair that is not smooth is held over the step as
+ * set. Over the first step (no previous point yet) both are held too: a pair that starts
+ * with a derivative α0 not zero is off by α0 h^2 / 2 in the rate's integral (the importer's
+ * input derivatives avoid that). Returns 2 if any pair jumped (the solver starts afresh),
+ * 1 if a course changed otherwise (the solver's steps must not pass the communication
+ * point), 0 if no course changed.
  */
 static int estimate_slopes(Instance *inst) {
-    int jumped = 0;
+    int result = 0;
     const double h = inst->s.h_previous;
     const double *u = inst->s.u, *before = inst->s.u_previous;
     for (int i = 0; i < UNIT_NU; i++) {
         const int j = unit_input_derivative[i];
         if (j < 0) continue;
+        const double slope_before = inst->s.u_slope[j];
+        const int follows_before = inst->s.u_follows[i];
         inst->s.u_slope[j] = 0.0;
         inst->s.u_follows[i] = 0;
-        if (inst->s.u_der_set[i] || inst->s.u_der_set[j] || !(h > 0.0)) continue;
+        if (inst->s.u_der_set[i] || inst->s.u_der_set[j] || !(h > 0.0)) {
+            if (follows_before || slope_before != 0.0) result = result > 1 ? result : 1;
+            continue;
+        }
         const double mismatch = fabs(u[i] - before[i] - 0.5 * h * (before[j] + u[j]));
         const double rounding = 8.0 * DBL_EPSILON *
                                 (fabs(u[i]) + fabs(before[i]) + h * (fabs(u[j]) + fabs(before[j])));
         const double change = fmax(h * fabs(u[j] - before[j]), fabs(u[i] - before[i]));
         if (mismatch > 0.25 * change + rounding) {
-            jumped = 1;
+            result = 2;
             continue;
         }
         inst->s.u_slope[j] = (6.0 * (before[i] - u[i]) / h + 2.0 * before[j] + 4.0 * u[j]) / h;
         inst->s.u_follows[i] = 1;
+        if (!follows_before || !same_value(inst->s.u_slope[j], slope_before)) {
+            result = result > 1 ? result : 1;
+        }
     }
-    return jumped;
+    return result;
 }
 
 /* The inputs at time t on their course from the communication point (Taylor polynomial of
@@ -1595,7 +1604,9 @@ static UnitStatus do_step(Instance *inst, const char *f, double t0, double h, in
     /* Steps may pass the communication point only when nothing outside the unit changed
      * the right-hand side since the last step; the solver then keeps what it computed
      * beyond it. Without reuse it restarts at every communication point. */
-    if (estimate_slopes(inst)) note_rhs_change(inst); /* a jump: a fresh start */
+    const int course = estimate_slopes(inst);
+    if (course == 2) note_rhs_change(inst); /* a jump: a fresh start */
+    if (course == 1) note_input_change(inst);
     settings.pass_end = inst->s.solver_reuse && !inst->s.rhs_changed;
     settings.t_limit = inst->s.stop_time;
     if (!inst->s.solver_reuse) ode_memory_restart(&inst->s.ode_memory);
