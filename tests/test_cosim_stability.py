@@ -92,3 +92,23 @@ def test_coupled_matrix_of_two_integrators():
     assert st.growth(matrix) == pytest.approx(1.1, rel=1e-12)
     # the loop's own growth exp(H) exceeds Jacobi's 1 + H: stable in the map's sense
     assert st.LinearLoop(system_loop, [linears]).stable(0.1, "jacobi", "constant")
+
+
+def test_the_map_is_written_between_its_markers(tmp_path):
+    from fmubeam.studies.cosim import System
+    from fmubeam.studies.spacecraft.stability import BEGIN, END, SystemMap, write_map
+
+    largest = dict.fromkeys(st.MAP_METHODS, 0.02)
+    largest[("jacobi", "constant")] = 0.003
+    system = System("toy", units={}, connections=[], step_size=0.01, explicit_step_size=0.001)
+    entry = SystemMap(system, st.StabilityMap("toy", (1.0,), largest))
+    assert entry.own_margin == pytest.approx(2.0)  # iterative, 0.02 / 0.01
+    assert entry.explicit_margin == pytest.approx(3.0)
+    document = tmp_path / "doc.md"
+    document.write_text(f"before\n{BEGIN}\nold\n{END}\nafter\n")
+    text = write_map([entry], document).read_text()
+    assert text.startswith("before\n") and text.endswith("after\n") and "old" not in text
+    assert (
+        "| toy | 0.003 | 0.02 | 0.02 | 0.02 | 0.02 | iterative 0.01 s (2) | 0.001 s (3) |" in text
+    )
+    assert "| toy, jacobi, constant | ✓ | ✓ | ✓ | ✓ | ✓ | ✗ |" in text

@@ -8,6 +8,7 @@
     fmubeam formulations                  # the table of formulations
     fmubeam optimize kane_free_hub --hub-inertia 400   # an optimal spin-up torque
     fmubeam cosim slew -o out             # bus + appendages + controller + wheel
+    fmubeam stability --docs docs/cosimulation.md   # stable macro steps of the systems
 
 One module per command, each registered with :func:`fmubeam.cli.registry.command` (see
 that module for the convention). Exit codes: 0 success, 1 the work failed (compiler,
@@ -32,6 +33,7 @@ from fmubeam.cli import (  # noqa: F401  (importing a command module registers i
     linearize,
     optimize,
     simulate,
+    stability,
     sweep,
     validate,
 )

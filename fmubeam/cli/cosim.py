@@ -89,6 +89,33 @@ def _say(args: argparse.Namespace):
     return say
 
 
+def _check_stability(system, result, coupling: tuple[str, str, float], say) -> None:
+    """Warn when the run's step and method lie outside the loop's stable region, linearised
+    along the run; say why when a unit cannot be linearised."""
+    from fmubeam.studies.cosim.stability import (
+        LinearLoop,
+        Loop,
+        NotLinearizable,
+        linearize_system,
+        operating_times,
+    )
+
+    method, extrapolation, step = coupling
+    if len(result) < 2:
+        return
+    try:
+        times = operating_times(float(result["time"][-1]), float(result["time"][0]))
+        linear = LinearLoop(Loop.of(system), linearize_system(system, result, times))
+    except NotLinearizable as reason:
+        say(f"{system.name}: stability not checked: {reason}")
+        return
+    message = linear.warning(step, method, extrapolation)
+    if message is None:
+        say(f"{system.name}: the coupled loop is stable at {step:g} s (linearised along the run)")
+    else:  # shown even with -q
+        print(f"fmubeam cosim: warning: {system.name}: {message}", file=sys.stderr, flush=True)
+
+
 def _run_study(args: argparse.Namespace, say) -> int:
     from fmubeam.studies.spacecraft.pointing import STUDIES
     from fmubeam.studies.spacecraft.study import run_study
@@ -128,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
         write_csv,
         write_ssp,
     )
+    from fmubeam.studies.cosim.stability import recorded_variables
     from fmubeam.studies.spacecraft.systems import BUILT_IN_SYSTEMS, built_in_system
 
     say = _say(args)
@@ -156,6 +184,7 @@ def run(args: argparse.Namespace) -> int:
             say(f"{system.name}: t = {now:g} of {end:g} s")
 
     started = time.perf_counter()
+    master = None
     try:
         with CoSimulation(system) as master:
             result = master.run(
@@ -165,6 +194,7 @@ def run(args: argparse.Namespace) -> int:
                 args.extrapolation,
                 tolerance=args.tolerance,
                 acceleration=args.acceleration,
+                record=recorded_variables(system),
                 progress=report,
             )
             statistics = master.statistics
@@ -174,7 +204,12 @@ def run(args: argparse.Namespace) -> int:
         if failure.partial is not None and len(failure.partial):
             path = write_csv(failure.partial, output / "result.csv")
             error("cosim", f"kept the result up to t = {failure.partial['time'][-1]:g} s: {path}")
+            if master is not None and master.coupling is not None:
+                _check_stability(system, failure.partial, master.coupling, say)
         return EXIT_FAILURE
+    method, extrapolation, step = master.coupling
+    say(f"{system.name}: coupled with {method} ({extrapolation} extrapolation) at {step:g} s")
+    _check_stability(system, result, master.coupling, say)
     elapsed = time.perf_counter() - started
     csv_path = write_csv(result, output / "result.csv")
     figure = plot_result(result, output / "cosim.png", title=system.description or system.name)

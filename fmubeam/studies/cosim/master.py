@@ -252,6 +252,7 @@ class CoSimulation:
                     np.array([self._source_index[(c.source, c.source_variable)] for c in targets]),
                 )
         self.statistics = CoSimulationStatistics()
+        self.coupling: tuple[str, str, float] | None = None  # what run() used: method, ...
         self._has_run = False
 
     # -- coupling values -------------------------------------------------------------
@@ -355,9 +356,20 @@ class CoSimulation:
         system = self.system
         stop_time = system.stop_time if stop_time is None else stop_time
         step_size = system.step_size if step_size is None else step_size
+        stuck = [name for name, u in self.units.items() if not u.can_save_state]
+        if method is None and system.method == "iterative" and stuck:
+            # the system's default is beyond what its units allow: the most capable method
+            # they do allow, order-independent as the fixed-step masters of other tools
+            method = "jacobi"
+            log.info(
+                "units %s cannot get and set their state: coupling with jacobi (%s "
+                "extrapolation) instead of the system's iterative method",
+                ", ".join(stuck), extrapolation or system.extrapolation,
+            )  # fmt: skip
         method = method or system.method
         extrapolation = extrapolation or system.extrapolation
         _check_method(method, extrapolation)
+        self.coupling = (method, extrapolation, step_size)
         if acceleration not in ("anderson", "fixed-point"):
             raise ValueError(
                 f"acceleration must be 'anderson' or 'fixed-point', not {acceleration!r}"
@@ -368,10 +380,11 @@ class CoSimulation:
         order = list(order) if order is not None else list(self.units)
         if sorted(order) != sorted(self.units):
             raise ValueError(f"order must list every unit once: {', '.join(self.units)}")
-        if method == "iterative":
-            stuck = [name for name, u in self.units.items() if not u.can_save_state]
-            if stuck:
-                raise ValueError(f"iterative coupling needs state rollback; {stuck} cannot")
+        if method == "iterative" and stuck:
+            raise ValueError(
+                f"iterative coupling needs state rollback, and units {stuck} cannot get and set "
+                "their state; allowed for them: jacobi, gauss-seidel"
+            )
         record = record or {name: unit.names_of("output") for name, unit in self.units.items()}
         columns = [(unit, variable) for unit, variables in record.items() for variable in variables]
         recorded = {unit: self.units[unit].references(list(v)) for unit, v in record.items()}

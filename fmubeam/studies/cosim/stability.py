@@ -373,6 +373,18 @@ class LinearLoop:
             low = high
         return largest
 
+    def warning(self, step: float, method: str, extrapolation: str) -> str | None:
+        """None if ``step`` is stable with the method, else a warning naming the largest
+        stable step."""
+        if self.stable(step, method, extrapolation):
+            return None
+        largest = self.largest_stable_step(method, extrapolation)
+        label = "iterative" if method == "iterative" else f"{method} with {extrapolation} inputs"
+        return (
+            f"a macro step of {step:g} s is outside the stable region of {label} (the coupled "
+            f"loop, linearised along the run, grows): the largest stable step is {largest:.3g} s"
+        )
+
 
 def linearize_system(
     system: System,
@@ -470,19 +482,22 @@ def stability_map(
     return StabilityMap(system.name, tuple(times), largest)
 
 
-def step_warning(
-    stability: StabilityMap, step: float, method: str, extrapolation: str
-) -> str | None:
-    """None if ``step`` is stable with ``method``, else a warning naming the largest
-    stable step (and the methods stable at ``step``)."""
-    key = ("iterative", "linear") if method == "iterative" else (method, extrapolation)
-    if key not in stability.largest or stability.stable(step, *key):
-        return None
-    others = [f"{m} {e}" for (m, e), h in stability.largest.items() if step <= h]
-    label = "iterative" if method == "iterative" else f"{method} with {extrapolation} inputs"
-    return (
-        f"{stability.system}: a macro step of {step:g} s is outside the stable region of "
-        f"{label} (the coupled loop, linearised along the run, grows): the largest stable "
-        f"step is {stability.largest[key]:.3g} s"
-        + (f"; stable at {step:g} s: {', '.join(others)}" if others else "")
+NICE_STEPS = (1.0, 2.0, 2.5, 4.0, 5.0)  # mantissas of the steps chosen with a margin
+
+
+def step_with_margin(largest: float, horizon: float, margin: float = 2.0) -> float:
+    """The largest step of 1, 2, 2.5, 4 or 5 times a power of ten that is at most
+    ``largest / margin`` and a whole divisor of ``horizon``."""
+    limit = largest / margin
+    if not limit > 0:
+        raise ValueError(f"no stable step to choose from (largest stable step {largest!r})")
+    exponent = math.floor(math.log10(limit))
+    candidates = sorted(
+        (m * 10.0**e for e in range(exponent - 3, exponent + 1) for m in NICE_STEPS),
+        reverse=True,
     )
+    for step in candidates:
+        count = horizon / step
+        if step <= limit * (1 + 1e-12) and abs(count - round(count)) < 1e-9 * count:
+            return step
+    raise ValueError(f"no step up to {limit:g} s divides the horizon {horizon:g} s")

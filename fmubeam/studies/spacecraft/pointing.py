@@ -103,6 +103,7 @@ def slew3d_study(design: CraftDesign | None = None) -> PointingStudy:
         stop_time=80.0,
         settle_band=1e-3,
         window=(70.0, 80.0),
+        explicit_step_size=0.005,  # Jacobi with inputs held is stable to 0.011 s here
     )
 
 

@@ -36,9 +36,12 @@ from fmubeam.studies.spacecraft.companions import (
 
 APPENDAGE_OUTPUTS = ("tip.v", "root.moment[3]", "H")
 PRECISE_SOLVER = SolverSettings(method=SolverMethod.DOPRI5, rtol=1e-10, atol=1e-12)
-# The slew's appendages outweigh the bus two to one: a Jacobi master holding inputs at their
-# last values (fmpy.ssp, libcosim) needs a macro step near 0.005 s; at 0.01 s it goes unstable.
-EXPLICIT_SLEW_STEP = 0.005
+# Macro steps for a Jacobi master holding inputs at their last values (fmpy.ssp, libcosim):
+# half the largest stable step along the run, from `fmubeam stability` (docs/cosimulation.md).
+# The slew's appendages outweigh the bus two to one: stable to 0.9 ms (at 0.005 s its
+# attitude oscillation grows by 1.32 every 5 s once settled); the spin-up to 0.3 ms.
+EXPLICIT_SLEW_STEP = 0.0004
+EXPLICIT_SPINUP_STEP = 0.0001
 
 
 @dataclass(frozen=True)
@@ -127,6 +130,7 @@ def spinup_system(
         start_values={"bus": {"torque.external": torque}},
         stop_time=stop_time,
         step_size=step_size,
+        explicit_step_size=EXPLICIT_SPINUP_STEP,
     )
 
 

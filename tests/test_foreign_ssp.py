@@ -1,0 +1,93 @@
+"""``fmubeam cosim`` on an SSP file written elsewhere whose unit cannot save its state.
+
+The file is the spin-up (bus + one appendage) without fmubeam's master annotation (so the
+system's default, iterative coupling, applies) and with the bus unit's
+``canGetAndSetFMUstate`` set to false, as a unit made by another tool may have it. The
+command must fall back to Jacobi, say so, run to the end, and warn that the default step
+(0.01 s) is outside the Jacobi region of this loop (stable to about 0.004 s with linear
+extrapolation, docs/cosimulation.md), naming the largest stable step.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmubeam.cli import EXIT_OK, main
+from fmubeam.studies import spacecraft
+from fmubeam.studies.cosim import MASTER_ANNOTATION, read_ssp, write_ssp
+
+
+def rewrite_member(archive: Path, member: str, edit) -> None:
+    """Replace one member of a zip archive by ``edit(bytes)``."""
+    with zipfile.ZipFile(archive) as source:
+        contents = {info.filename: source.read(info) for info in source.infolist()}
+    contents[member] = edit(contents[member])
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as target:
+        for name, data in contents.items():
+            target.writestr(name, data)
+
+
+def without_state_saving(unit: bytes) -> bytes:
+    """A unit (bytes of a .fmu) whose description says it cannot get and set its state."""
+    buffer = io.BytesIO(unit)
+    with zipfile.ZipFile(buffer) as source:
+        contents = {info.filename: source.read(info) for info in source.infolist()}
+    text = contents["modelDescription.xml"].decode()
+    text, count = re.subn(r'canGetAndSetFMUstate="true"', 'canGetAndSetFMUstate="false"', text)
+    assert count >= 1
+    contents["modelDescription.xml"] = text.encode()
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as target:
+        for name, data in contents.items():
+            target.writestr(name, data)
+    return out.getvalue()
+
+
+def without_master_annotation(ssd: bytes) -> bytes:
+    text = ssd.decode()
+    text, count = re.subn(
+        rf'<ssc:Annotation type="{re.escape(MASTER_ANNOTATION)}">.*?</ssc:Annotation>',
+        "",
+        text,
+        flags=re.DOTALL,
+    )
+    assert count == 1
+    return text.encode()
+
+
+@pytest.fixture(scope="module")
+def foreign_ssp(fmu_cache_dir, tmp_path_factory) -> Path:
+    cache = os.environ.get("FMUBEAM_CACHE") or fmu_cache_dir
+    system = spacecraft.spinup_system(spacecraft.build_units(appendages=1, cache_dir=cache))
+    path = write_ssp(system, tmp_path_factory.mktemp("foreign") / "spinup.ssp")
+    rewrite_member(path, "resources/bus.fmu", without_state_saving)
+    rewrite_member(path, "SystemStructure.ssd", without_master_annotation)
+    return path
+
+
+def test_the_foreign_file_asks_for_the_default_method(foreign_ssp):
+    system = read_ssp(foreign_ssp)
+    assert system.method == "iterative"
+    assert system.step_size == 0.01
+
+
+def test_cosim_runs_a_unit_without_state_saving_with_jacobi(foreign_ssp, tmp_path, capsys):
+    output = tmp_path / "out"
+    assert main(["cosim", str(foreign_ssp), "--stop-time", "1", "-o", str(output)]) == EXIT_OK
+    errors = capsys.readouterr().err
+    assert "coupled with jacobi (linear extrapolation) at 0.01 s" in errors
+    match = re.search(r"warning: .*outside the stable region of jacobi with linear inputs.*"
+                      r"the largest stable step is ([0-9.e-]+) s", errors)  # fmt: skip
+    assert match is not None, errors
+    assert 1e-3 < float(match.group(1)) < 0.01
+    header = (output / "result.csv").read_text().splitlines()[0].split(",")
+    values = np.loadtxt(output / "result.csv", delimiter=",", skiprows=1)
+    assert values[-1, header.index("time")] == pytest.approx(1.0)
+    assert np.all(np.isfinite(values[:, header.index("bus.bus.omega")]))
