@@ -11,6 +11,7 @@ fmubeam's naming (``time``, ``<unit>.<variable>``, one row per communication poi
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -59,3 +60,13 @@ def run_fmpy(ssp: Path, stop_time: float, step: float) -> np.ndarray:
     result = simulate_ssp(str(ssp), stop_time=stop_time, step_size=step)
     result["time"] += step
     return result
+
+
+def rewrite_member(archive: Path, member: str, edit) -> None:
+    """Replace one member of a zip archive by ``edit(bytes)``."""
+    with zipfile.ZipFile(archive) as source:
+        contents = {info.filename: source.read(info) for info in source.infolist()}
+    contents[member] = edit(contents[member])
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as target:
+        for name, data in contents.items():
+            target.writestr(name, data)

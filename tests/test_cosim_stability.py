@@ -33,7 +33,7 @@ def settled_slew(fmu_cache_dir):
         reference = master.run(SETTLED, 0.005, "jacobi", "linear",
                                record=st.recorded_variables(system))  # fmt: skip
     points = st.linearize_system(system, reference, [SETTLED])
-    return system, st.LinearLoop(st.Loop.of(system), points)
+    return system, st.LinearLoop(st.Loop.of(system), points, HORIZON)
 
 
 def attitude_error_peaks(system, step: float) -> list[float]:
@@ -91,7 +91,7 @@ def test_coupled_matrix_of_two_integrators():
     matrix = st.step_matrix(system_loop, linears, 0.1, "jacobi", "constant")
     assert st.growth(matrix) == pytest.approx(1.1, rel=1e-12)
     # the loop's own growth exp(H) exceeds Jacobi's 1 + H: stable in the map's sense
-    assert st.LinearLoop(system_loop, [linears]).stable(0.1, "jacobi", "constant")
+    assert st.LinearLoop(system_loop, [linears], 10.0).stable(0.1, "jacobi", "constant")
 
 
 def test_the_map_is_written_between_its_markers(tmp_path):

@@ -4,8 +4,8 @@ The file is the spin-up (bus + one appendage) without fmubeam's master annotatio
 system's default, iterative coupling, applies) and with the bus unit's
 ``canGetAndSetFMUstate`` set to false, as a unit made by another tool may have it. The
 command must fall back to Jacobi, say so, run to the end, and warn that the default step
-(0.01 s) is outside the Jacobi region of this loop (stable to about 0.004 s with linear
-extrapolation, docs/cosimulation.md), naming the largest stable step.
+(0.01 s) is outside the Jacobi region of this loop over its 10 s (stable to about 0.006 s
+with linear extrapolation, docs/cosimulation.md), naming the largest stable step.
 """
 
 from __future__ import annotations
@@ -22,16 +22,7 @@ import pytest
 from fmubeam.cli import EXIT_OK, main
 from fmubeam.studies import spacecraft
 from fmubeam.studies.cosim import MASTER_ANNOTATION, read_ssp, write_ssp
-
-
-def rewrite_member(archive: Path, member: str, edit) -> None:
-    """Replace one member of a zip archive by ``edit(bytes)``."""
-    with zipfile.ZipFile(archive) as source:
-        contents = {info.filename: source.read(info) for info in source.infolist()}
-    contents[member] = edit(contents[member])
-    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as target:
-        for name, data in contents.items():
-            target.writestr(name, data)
+from tests.ssp_tools import rewrite_member
 
 
 def without_state_saving(unit: bytes) -> bytes:
@@ -65,7 +56,8 @@ def without_master_annotation(ssd: bytes) -> bytes:
 @pytest.fixture(scope="module")
 def foreign_ssp(fmu_cache_dir, tmp_path_factory) -> Path:
     cache = os.environ.get("FMUBEAM_CACHE") or fmu_cache_dir
-    system = spacecraft.spinup_system(spacecraft.build_units(appendages=1, cache_dir=cache))
+    units = spacecraft.build_units(appendages=1, cache_dir=cache)
+    system = spacecraft.spinup_system(units, stop_time=10.0)  # as `fmubeam cosim spinup`
     path = write_ssp(system, tmp_path_factory.mktemp("foreign") / "spinup.ssp")
     rewrite_member(path, "resources/bus.fmu", without_state_saving)
     rewrite_member(path, "SystemStructure.ssd", without_master_annotation)
@@ -75,12 +67,12 @@ def foreign_ssp(fmu_cache_dir, tmp_path_factory) -> Path:
 def test_the_foreign_file_asks_for_the_default_method(foreign_ssp):
     system = read_ssp(foreign_ssp)
     assert system.method == "iterative"
-    assert system.step_size == 0.01
+    assert system.step_size == 0.01 and system.stop_time == 10.0
 
 
 def test_cosim_runs_a_unit_without_state_saving_with_jacobi(foreign_ssp, tmp_path, capsys):
     output = tmp_path / "out"
-    assert main(["cosim", str(foreign_ssp), "--stop-time", "1", "-o", str(output)]) == EXIT_OK
+    assert main(["cosim", str(foreign_ssp), "-o", str(output)]) == EXIT_OK
     errors = capsys.readouterr().err
     assert "coupled with jacobi (linear extrapolation) at 0.01 s" in errors
     match = re.search(r"warning: .*outside the stable region of jacobi with linear inputs.*"
@@ -89,5 +81,5 @@ def test_cosim_runs_a_unit_without_state_saving_with_jacobi(foreign_ssp, tmp_pat
     assert 1e-3 < float(match.group(1)) < 0.01
     header = (output / "result.csv").read_text().splitlines()[0].split(",")
     values = np.loadtxt(output / "result.csv", delimiter=",", skiprows=1)
-    assert values[-1, header.index("time")] == pytest.approx(1.0)
+    assert values[-1, header.index("time")] == pytest.approx(10.0)
     assert np.all(np.isfinite(values[:, header.index("bus.bus.omega")]))

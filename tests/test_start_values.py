@@ -132,3 +132,29 @@ def test_a_unit_without_the_file_starts_from_its_built_in_values(bus):
         unit.start(0.0)
         assert list(unit.get(["bus.J"])) == [400.0]
     assert read_start_values(bus) == {}
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_a_value_the_importer_sets_wins_over_the_carried_one(fmu_cache_dir, tmp_path, fmi_version):
+    """Carried: J = 200, τ = 4, ω₀ = 0.1. The importer sets J = 250 and ω₀ = 0 before
+    initialisation, and the input τ = 10 after it: the run follows ω = ω₀ + τ t / J with
+    the importer's numbers, for FMI 2.0 and 3.0, also after a reset (which goes back to
+    the carried values, which a new start then overrides again)."""
+    unit = build_fmu(spacecraft.bus_model(400.0, appendages=1), cache_dir=fmu_cache_dir,
+                     fmi_version=fmi_version)  # fmt: skip
+    values = {"torque.external": 4.0, "bus.J": 200.0, "bus.omega": 0.1}
+    copy = with_start_values(unit, values, tmp_path / "bus.fmu")
+    with UnitInstance(copy) as instance:
+        for _ in range(2):  # the second time after fmi2Reset / fmi3Reset
+            instance.start(0.0, {"bus.J": 250.0, "bus.omega": 0.0})
+            assert list(instance.get(["bus.J", "bus.omega"])) == [250.0, 0.0]
+            instance.step(0.0, 1.0)  # τ = 4 carried
+            assert instance.get(["bus.omega"])[0] == pytest.approx(4.0 / 250.0, rel=1e-12)
+            instance.set({"torque.external": 10.0})  # an input after initialisation
+            instance.step(1.0, 1.0)
+            omega = instance.get(["bus.omega"])[0]
+            assert omega == pytest.approx((4.0 + 10.0) / 250.0, rel=1e-12)
+            instance.reset()
+            instance.start(0.0)
+            assert list(instance.get(["bus.J", "bus.omega"])) == [200.0, 0.1]
+            instance.reset()

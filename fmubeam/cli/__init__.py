@@ -9,6 +9,8 @@
     fmubeam optimize kane_free_hub --hub-inertia 400   # an optimal spin-up torque
     fmubeam cosim slew -o out             # bus + appendages + controller + wheel
     fmubeam stability --docs docs/cosimulation.md   # stable macro steps of the systems
+    fmubeam ssp set slew.ssp controller.reference=0.3   # bindings and unit copies alike
+    fmubeam validate slew.ssp             # bindings that differ from the units' values
 
 One module per command, each registered with :func:`fmubeam.cli.registry.command` (see
 that module for the convention). Exit codes: 0 success, 1 the work failed (compiler,
@@ -33,6 +35,7 @@ from fmubeam.cli import (  # noqa: F401  (importing a command module registers i
     linearize,
     optimize,
     simulate,
+    ssp,
     stability,
     sweep,
     validate,

@@ -105,7 +105,8 @@ def _check_stability(system, result, coupling: tuple[str, str, float], say) -> N
         return
     try:
         times = operating_times(float(result["time"][-1]), float(result["time"][0]))
-        linear = LinearLoop(Loop.of(system), linearize_system(system, result, times))
+        points = linearize_system(system, result, times)
+        linear = LinearLoop(Loop.of(system), points, times[-1] - float(result["time"][0]))
     except NotLinearizable as reason:
         say(f"{system.name}: stability not checked: {reason}")
         return

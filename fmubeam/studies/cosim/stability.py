@@ -19,12 +19,14 @@ outputs with (:mod:`~.master`):
 
 with ``v`` the coupling values (every connected output). That makes one linear map
 ``(x, vₙ, vₙ₋₁) → (x⁺, vₙ₊₁, vₙ)``; the coupled loop is stable at H when no eigenvalue of
-it lies further outside the unit circle than the coupled units' own motion takes it
-(:class:`LinearLoop`), by more than :data:`GROWTH_TOLERANCE` (rigid-body modes, such as
-the angle of a free bus, sit on the circle: their eigenvalue 1 is often defective and
-computed to about √ε). FMPy's ``simulate_ssp`` and libcosim step as Jacobi with constant
-inputs. The check is of the loop frozen at each operating point; a system whose gains
-change along a run (a saturating controller) is checked at several points of a run.
+it lies further outside the unit circle than the coupled units' own motion takes it, by
+more than 1 % over the horizon (:class:`LinearLoop`). A loop with an undamped mode, such
+as a bare appendage on a free bus, is amplified a little at every step by Jacobi with
+inputs held (energy is added at a rate proportional to H); "stable over the horizon" then
+means a step small enough that this stays below the 1 %. FMPy's ``simulate_ssp`` and
+libcosim step as Jacobi with constant inputs. The check is of the loop frozen at each
+operating point; a system whose gains change along a run (a saturating controller) is
+checked at several points of a run.
 """
 
 from __future__ import annotations
@@ -44,8 +46,10 @@ from fmubeam.studies.cosim.system import System, _check_method
 
 log = logging.getLogger(__name__)
 
-# ln|z| per macro step up to which an eigenvalue counts as on the unit circle.
-GROWTH_TOLERANCE = 1e-6
+# How much the master may amplify a mode beyond the units' own motion over the horizon
+# (ln of the amplification: 1 %), and per step for the rounding of defective eigenvalues.
+GROWTH_OVER_HORIZON = 0.01
+ROUNDING = 1e-9
 # The (method, extrapolation) pairs of a stability map, in the order of its columns.
 MAP_METHODS = (
     ("jacobi", "constant"),
@@ -54,7 +58,7 @@ MAP_METHODS = (
     ("gauss-seidel", "linear"),
     ("iterative", "linear"),
 )
-SMALLEST_STEP, LARGEST_STEP = 1e-4, 1.0
+SMALLEST_STEP, LARGEST_STEP = 1e-5, 1.0
 DIFFERENCE_STEP = 1e-6  # relative step of the central differences
 
 
@@ -310,20 +314,25 @@ def growth(matrix: np.ndarray) -> float:
 class LinearLoop:
     """A system's loop linearised at operating points, asked whether a step is stable.
 
-    A step is stable when at every point the master's step map grows by no more per step
-    than the coupled units themselves do over H (``exp(H·max(0, max Re λ))``, λ the
-    eigenvalues of :func:`coupled_matrix`: a loop frozen on a moving trajectory, such as
-    a turning wheel imbalance, may grow slowly by itself; that is not the master's doing),
-    up to :data:`GROWTH_TOLERANCE`.
+    A step is stable over ``horizon`` (s) when at every point the master's step map grows
+    per step by no more than the coupled units themselves do over H
+    (``exp(H·max(0, max Re λ))``, λ the eigenvalues of :func:`coupled_matrix`: a loop
+    frozen on a moving trajectory, such as a turning wheel imbalance, may grow slowly by
+    itself; that is not the master's doing), plus :data:`GROWTH_OVER_HORIZON` spread over
+    the horizon and :data:`ROUNDING` per step.
     """
 
     def __init__(
         self,
         loop: Loop,
         points: Sequence[Mapping[str, UnitLinearization]],
+        horizon: float,
         order: Sequence[str] | None = None,
     ) -> None:
+        if not (horizon > 0 and math.isfinite(horizon)):
+            raise ValueError(f"horizon must be a finite number > 0 (s), not {horizon!r}")
         self.loop, self.points, self.order = loop, list(points), order
+        self.horizon = horizon
         self.own_growth = [
             max(0.0, float(np.max(np.linalg.eigvals(coupled_matrix(loop, p)).real, initial=0.0)))
             for p in self.points
@@ -342,7 +351,8 @@ class LinearLoop:
             self.points, self._discretized(step), self.own_growth, strict=True
         ):
             matrix = step_matrix(self.loop, linears, held, method, extrapolation, self.order)
-            if math.log(max(growth(matrix), 1e-300)) > step * own + GROWTH_TOLERANCE:
+            allowed = step * (own + GROWTH_OVER_HORIZON / self.horizon) + ROUNDING
+            if math.log(max(growth(matrix), 1e-300)) > allowed:
                 return False
         return True
 
@@ -477,7 +487,7 @@ def stability_map(
     end = float(result["time"][-1])
     times = operating_times(end, float(result["time"][0]))
     points = linearize_system(system, result, times, start_values)
-    linear = LinearLoop(Loop.of(system), points)
+    linear = LinearLoop(Loop.of(system), points, end - float(result["time"][0]))
     largest = {m: linear.largest_stable_step(*m) for m in methods}
     return StabilityMap(system.name, tuple(times), largest)
 

@@ -38,10 +38,11 @@ APPENDAGE_OUTPUTS = ("tip.v", "root.moment[3]", "H")
 PRECISE_SOLVER = SolverSettings(method=SolverMethod.DOPRI5, rtol=1e-10, atol=1e-12)
 # Macro steps for a Jacobi master holding inputs at their last values (fmpy.ssp, libcosim):
 # half the largest stable step along the run, from `fmubeam stability` (docs/cosimulation.md).
-# The slew's appendages outweigh the bus two to one: stable to 0.9 ms (at 0.005 s its
-# attitude oscillation grows by 1.32 every 5 s once settled); the spin-up to 0.3 ms.
+# The slew's appendages outweigh the bus two to one: stable to 0.86 ms (at 0.005 s its
+# attitude oscillation grows by 1.32 every 5 s once settled); the spin-up's undamped
+# appendage gains energy at every Jacobi step: below 1 % over its 10 s up to 0.093 ms.
 EXPLICIT_SLEW_STEP = 0.0004
-EXPLICIT_SPINUP_STEP = 0.0001
+EXPLICIT_SPINUP_STEP = 0.00004
 
 
 @dataclass(frozen=True)
