@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -247,3 +248,34 @@ def exit_code(argv: list[str]) -> int:
         return main(argv)
     except SystemExit as stop:
         return int(stop.code)
+
+
+def test_identifiers_are_valid_in_control_tools_and_unique():
+    from fmubeam.model.linear import identifiers
+
+    names = ("hub.theta", "q.v[2]", "root.moment[3]", "q_v_2", "2x", "a..b")
+    ids = identifiers(names)
+    assert ids == ("hub_theta", "q_v_2", "root_moment_3", "q_v_2_2", "s_2x", "a_b")
+    assert all(re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", i) for i in ids)
+
+
+def test_a_prescribed_hub_is_linearised_with_its_drive_as_inputs():
+    """kane_spinup prescribes the hub's motion: its linear model takes the rate and the
+    acceleration as inputs (B has two columns), python-control accepts its names, and the
+    beam's lowest frequency at 4 rad/s is the prescribed-hub model's."""
+    control = pytest.importorskip("control")
+    scene = load_scene("kane_spinup").only(["kane"])
+    driven = linearize_scene(scene)["kane"]
+    assert driven.inputs == ("hub.omega", "hub.alpha") and driven.B.shape[1] == 2
+    assert np.abs(driven.B).max() > 0
+    names = driven.arrays()
+    system = control.ss(driven.A, driven.B, driven.C, driven.D,
+                        states=list(names["state_ids"]), inputs=list(names["input_ids"]),
+                        outputs=list(names["output_ids"]))  # fmt: skip
+    assert system.input_labels == ["hub_omega", "hub_alpha"]
+    model = scene.model("kane")
+    prescribed = linearize(model, steady_spin(model, 4.0))
+    assert prescribed.B.shape[1] == 0
+    frequencies = sorted(m.frequency for m in driven.modes() if m.kind == "oscillatory")
+    expected = sorted(m.frequency for m in prescribed.modes() if m.kind == "oscillatory")
+    np.testing.assert_allclose(frequencies[:3], expected[:3], rtol=1e-9)

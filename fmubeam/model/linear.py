@@ -34,7 +34,8 @@ softening, as ``conventional`` in-plane above its first bending frequency) or ``
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -48,6 +49,22 @@ NEWTON_TOLERANCE = 1e-12
 # |λ| below this fraction of the largest |λ| counts as zero (a rigid-body mode)
 RIGID_TOLERANCE = 1e-9
 SAVE_FORMATS = (".npz", ".mat")
+
+
+def identifiers(names: Sequence[str]) -> tuple[str, ...]:
+    """Names valid as identifiers in python-control and MATLAB, one per FMI name, in order:
+    every character but letters, digits and ``_`` becomes ``_`` (``hub.theta`` →
+    ``hub_theta``, ``q.v[2]`` → ``q_v_2``), no trailing ``_``, a letter first, unique."""
+    result: list[str] = []
+    for name in names:
+        text = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9_]", "_", name)).strip("_") or "signal"
+        if not text[0].isalpha():
+            text = "s_" + text
+        candidate, count = text, 2
+        while candidate in result:
+            candidate, count = f"{text}_{count}", count + 1
+        result.append(candidate)
+    return tuple(result)
 
 
 @dataclass(frozen=True)
@@ -313,7 +330,12 @@ class LinearModel:
         return modal_analysis(self)
 
     def arrays(self) -> dict[str, object]:
-        """Everything, as arrays (names as arrays of strings), for .npz and .mat files."""
+        """Everything, as arrays (names as arrays of strings), for .npz and .mat files.
+
+        ``states``, ``inputs``, ``outputs`` are the FMI names; ``state_ids``, ``input_ids``,
+        ``output_ids`` the same signals, position by position, as identifiers that
+        python-control and MATLAB accept (:func:`identifiers`): the map between the two.
+        """
         names = sorted(self.point.parameters)
         return {
             "A": self.A,
@@ -323,6 +345,9 @@ class LinearModel:
             "states": np.array(self.states, dtype=object),
             "inputs": np.array(self.inputs, dtype=object),
             "outputs": np.array(self.outputs, dtype=object),
+            "state_ids": np.array(identifiers(self.states), dtype=object),
+            "input_ids": np.array(identifiers(self.inputs), dtype=object),
+            "output_ids": np.array(identifiers(self.outputs), dtype=object),
             "x0": self.x0,
             "u0": self.u0,
             "y0": self.y0,
@@ -336,8 +361,10 @@ class LinearModel:
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path``: NumPy ``.npz`` or MATLAB ``.mat`` (by its suffix).
 
-        In MATLAB: ``m = load(path); sys = ss(m.A, m.B, m.C, m.D, 'StateName', m.states,
-        'InputName', m.inputs, 'OutputName', m.outputs)``.
+        In MATLAB: ``m = load(path); sys = ss(m.A, m.B, m.C, m.D, 'StateName',
+        cellstr(m.state_ids), 'InputName', cellstr(m.input_ids), 'OutputName',
+        cellstr(m.output_ids))``; in python-control: ``control.ss(m["A"], m["B"], m["C"],
+        m["D"], states=list(m["state_ids"]), inputs=..., outputs=...)``.
         """
         path = Path(path)
         if path.suffix not in SAVE_FORMATS:

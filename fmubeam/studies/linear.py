@@ -24,11 +24,12 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from fmubeam.model.hub import kane_spinup
 from fmubeam.model.linear import Linearization, LinearModel, Mode, operating_point
 from fmubeam.studies.published import ROTATING_FLAPWISE_FIRST
 from fmubeam.studies.scenes import Scene
@@ -43,6 +44,28 @@ def scene_spin_rate(scene: Scene) -> float:
     if name in scene.parameters:
         return float(scene.parameters[name])
     return float(scene.hub.Omega if scene.hub.kind == "constant" else scene.hub.Omega_s)
+
+
+PRESCRIBED = ("spinup", "constant")
+
+
+def driven(scene: Scene) -> Scene:
+    """The scene with a prescribed hub (spin-up or constant spin) replaced by its drive as
+    inputs, ``hub.omega`` and ``hub.alpha`` (hub kind ``input``): the same beam, whose
+    linear model then has the hub's rate and acceleration as the columns of B. Other hubs
+    (input, free) already have theirs."""
+    if scene.hub.kind not in PRESCRIBED:
+        return scene
+    return replace(scene, hub=replace(scene.hub, kind="input"))
+
+
+def _drive_at(scene: Scene, time: float) -> dict[str, float]:
+    """The prescribed hub's rate and acceleration at ``time``."""
+    if scene.hub.kind == "constant":
+        return {"hub.omega": scene_spin_rate(scene), "hub.alpha": 0.0}
+    T_s = float(scene.parameters.get("spinup.T_s", scene.hub.T_s))
+    _, omega, alpha = kane_spinup(time, scene_spin_rate(scene), T_s)
+    return {"hub.omega": float(omega), "hub.alpha": float(alpha)}
 
 
 def _parameters(scene: Scene, linearization: Linearization) -> dict[str, float]:
@@ -63,14 +86,21 @@ def linearize_scene(
     Without ``states`` and ``inputs``: the steady spin at ``spin`` (default
     :func:`scene_spin_rate`) with each model's equilibrium deformation. With them: that
     state and those inputs at ``time`` (states and inputs not given keep their start
-    values; a name no model has is refused). The scene's run-time parameters apply.
+    values; a name no model has is refused). The scene's run-time parameters apply. A
+    prescribed hub's drive becomes the inputs ``hub.omega``, ``hub.alpha`` (:func:`driven`;
+    at a given point they default to the prescribed values at ``time``).
     """
     given = states is not None or inputs is not None
-    models = scene.models()
+    if given and scene.hub.kind in PRESCRIBED:
+        inputs = {**_drive_at(scene, time), **(inputs or {})}
+    rate = scene_spin_rate(scene) if spin is None else float(spin)
+    # the scene's names were checked against its own hub when it was read; the driven
+    # scene's models keep those of its outputs they have
+    scene = driven(scene)
+    models = {key: scene.model(key) for key in scene.formulations}
     if given:
         _check_given(models, states or {}, "state_names", "state")
         _check_given(models, inputs or {}, "input_names", "input")
-    rate = scene_spin_rate(scene) if spin is None else float(spin)
     result = {}
     for key, model in models.items():
         linearization = Linearization(model)
