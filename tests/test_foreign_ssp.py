@@ -1,4 +1,5 @@
-"""``fmubeam cosim`` on an SSP file written elsewhere whose unit cannot save its state.
+"""Systems with units of other tools: ``fmubeam cosim`` on an SSP file written elsewhere
+whose unit cannot save its state, and ``write_ssp`` with a unit it did not build.
 
 The file is the spin-up (bus + one appendage) without fmubeam's master annotation (so the
 system's default, iterative coupling, applies) and with the bus unit's
@@ -14,6 +15,7 @@ import io
 import os
 import re
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +23,7 @@ import pytest
 
 from fmubeam.cli import EXIT_OK, main
 from fmubeam.studies import spacecraft
-from fmubeam.studies.cosim import MASTER_ANNOTATION, read_ssp, write_ssp
+from fmubeam.studies.cosim import MASTER_ANNOTATION, System, cosimulate, read_ssp, write_ssp
 from tests.ssp_tools import rewrite_member
 
 
@@ -83,3 +85,38 @@ def test_cosim_runs_a_unit_without_state_saving_with_jacobi(foreign_ssp, tmp_pat
     values = np.loadtxt(output / "result.csv", delimiter=",", skiprows=1)
     assert values[-1, header.index("time")] == pytest.approx(10.0)
     assert np.all(np.isfinite(values[:, header.index("bus.bus.omega")]))
+
+
+def another_tools_unit(unit: Path, target: Path) -> Path:
+    """A copy of ``unit`` without the source of fmubeam's instantiation: to write_ssp, a
+    unit of another tool (which reads no carried start values)."""
+    with zipfile.ZipFile(unit) as source:
+        contents = {i.filename: source.read(i) for i in source.infolist()}
+    del contents["sources/unit_core.c"]
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, data in contents.items():
+            archive.writestr(name, data)
+    return target
+
+
+def test_write_ssp_binds_the_parameters_of_another_tools_unit(fmu_cache_dir, tmp_path):
+    """Its parameter (bus.J) and input (torque.external) become the component's binding,
+    the unit goes in unchanged, and a master applying bindings runs with them:
+    ω(1 s) = τ·1 s / J exactly (a rigid bus)."""
+    cache = os.environ.get("FMUBEAM_CACHE") or fmu_cache_dir
+    bus = spacecraft.build_units(appendages=1, cache_dir=cache)["bus"]
+    foreign = another_tools_unit(bus, tmp_path / "bus.fmu")
+    values = {"bus.J": 300.0, "torque.external": 5.0}
+    system = System("bus_only", units={"bus": foreign}, connections=[],
+                    start_values={"bus": values}, stop_time=1.0, step_size=0.1)  # fmt: skip
+    path = write_ssp(system, tmp_path / "bus_only.ssp")
+    with zipfile.ZipFile(path) as archive:
+        binding = archive.read("resources/bus.ssv").decode()
+        assert archive.read("resources/bus.fmu") == foreign.read_bytes()
+    assert 'name="bus.J"' in binding and 'name="torque.external"' in binding
+    read = read_ssp(path)
+    assert read.start_values["bus"] == values
+    result = cosimulate(read, method="jacobi", record={"bus": ["bus.omega"]})
+    assert result["bus.bus.omega"][-1] == pytest.approx(5.0 / 300.0, rel=1e-9)
+    with pytest.raises(ValueError, match=r"bus\.omega are neither"):
+        write_ssp(replace(system, start_values={"bus": {"bus.omega": 0.1}}), tmp_path / "x.ssp")

@@ -179,6 +179,14 @@ def read_start_values(fmu: str | os.PathLike) -> dict[str, float]:
     return parse_start_values(data.decode("utf-8"), f"{fmu}: {START_VALUES_RESOURCE}")
 
 
+def carries_start_values(fmu: str | os.PathLike) -> bool:
+    """Does the unit's instantiation read ``resources/start_values.txt`` (fmubeam's units of
+    this version)? Units of other tools do not: their start values travel as bindings."""
+    with zipfile.ZipFile(fmu) as archive:
+        names = archive.namelist()
+        return CORE_SOURCE in names and b"START_VALUES_FILE" in archive.read(CORE_SOURCE)
+
+
 def with_start_values(
     fmu: str | os.PathLike, values: Mapping[str, float], target: str | os.PathLike
 ) -> Path:
@@ -192,13 +200,12 @@ def with_start_values(
     the element of an FMI 3.0 array is named as its scalar (``q.v[2]``).
     """
     fmu, target = Path(fmu), Path(target)
+    if not carries_start_values(fmu):
+        raise StartValuesError(
+            f"unit {fmu}: its instantiation does not read start values from its "
+            "resources (not a unit of this fmubeam version); rebuild it with build_fmu"
+        )
     with zipfile.ZipFile(fmu) as archive:
-        core = archive.read(CORE_SOURCE) if CORE_SOURCE in archive.namelist() else b""
-        if b"START_VALUES_FILE" not in core:
-            raise StartValuesError(
-                f"unit {fmu}: its instantiation does not read start values from its "
-                "resources (not a unit of this fmubeam version); rebuild it with build_fmu"
-            )
         root = ET.fromstring(archive.read("modelDescription.xml"))
     unit = root.get("modelName", fmu.stem)
     scalars = _scalars(root)

@@ -33,7 +33,12 @@ from pathlib import Path
 import fmpy
 
 from fmubeam.fmu.files import atomic_file
-from fmubeam.fmu.start_values import StartValuesError, read_start_values, with_start_values
+from fmubeam.fmu.start_values import (
+    StartValuesError,
+    carries_start_values,
+    read_start_values,
+    with_start_values,
+)
 from fmubeam.studies.cosim.system import Connection, System
 
 SSD_NAMESPACES = {
@@ -82,14 +87,28 @@ def _bindable(fmu: Path, values: dict[str, float]) -> dict[str, float]:
     return {name: value for name, value in values.items() if causality.get(name) in BINDABLE}
 
 
+def _check_bindable(unit: str, fmu: Path, values: dict[str, float]) -> None:
+    """A unit that does not read carried start values takes only bindings: refuse the rest."""
+    other = sorted(set(values) - set(_bindable(fmu, values)))
+    if other:
+        raise ValueError(
+            f"unit {unit!r} ({fmu.name}) is not an fmubeam unit, so its start values go in "
+            f"as parameter bindings, which apply to parameters and inputs only; "
+            f"{', '.join(other)} are neither (or not variables of it)"
+        )
+
+
 def write_ssp(system: System, path: str | os.PathLike) -> Path:
     """Write ``system`` as an SSP 1.0 file that other tools run as written.
 
-    Each unit with start values goes in as a copy that carries them (start attributes and
-    a file its binary reads); their parameters and inputs are also bound to the component
-    in ``resources/<unit>.ssv``. Only connected variables appear as connectors (fmpy.ssp
-    sets every listed input from a connection). The DefaultExperiment carries fmubeam's
-    master settings and libcosim's fixed-step algorithm with ``system.explicit_step_size``
+    Each fmubeam unit with start values goes in as a copy that carries them (start
+    attributes and a file its binary reads); their parameters and inputs are also bound to
+    the component in ``resources/<unit>.ssv``. A unit of another tool goes in as it is,
+    its parameters' and inputs' start values as bindings only (from its
+    modelDescription; other start values are refused). Only connected variables appear
+    as connectors (fmpy.ssp sets every listed input from a connection). The
+    DefaultExperiment carries fmubeam's master settings and libcosim's fixed-step
+    algorithm with ``system.explicit_step_size``
     (the step an explicit, Jacobi master needs; ``step_size`` if not given).
     """
     for prefix, uri in SSD_NAMESPACES.items():
@@ -110,8 +129,10 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
         for unit, fmu_path in system.units.items():
             resource = f"resources/{unit}.fmu"
             values = dict(system.start_values.get(unit, {}))
-            if values:
+            if values and carries_start_values(fmu_path):
                 fmu_path = with_start_values(fmu_path, values, staging / f"{unit}.fmu")
+            elif values:  # another tool's unit: its parameters and inputs as bindings only
+                _check_bindable(unit, fmu_path, values)
             resources[resource] = fmu_path
             component = ET.SubElement(
                 elements,
