@@ -20,6 +20,8 @@ from fmubeam.studies.cosim import cosimulate, write_ssp
 from tests.ssp_tools import run_fmpy, run_libcosim
 
 STOP_TIME = 40.0  # the slew of 0.5 rad settles to 1e-5 rad by then
+# 100 000 steps of 0.4 ms in each tool (the file's stable step for Jacobi masters)
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +50,8 @@ def test_libcosim_runs_the_slew_as_written(slew):
     path, system, explicit, accurate, coupling = slew
     result = run_libcosim(path, STOP_TIME, {"bus": ["bus.theta"]})
     assert result["time"][1] == pytest.approx(system.explicit_step_size)
-    assert 1e-4 < coupling < 1e-3
+    # first order in the step: 4.3e-4 rad at 5 ms (docs/cosimulation.md), 3.5e-5 at 0.4 ms
+    assert 1.5e-5 < coupling < 1e-4
     assert max_difference(result, accurate) < 1.1 * coupling
     assert max_difference(result, explicit) < 0.01 * coupling  # the same scheme
     assert result["bus.bus.theta"][-1] == pytest.approx(0.5, abs=1e-4)
