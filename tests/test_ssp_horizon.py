@@ -113,7 +113,8 @@ def test_settled_to_three_times_the_stop_time(written, tool):
     stop = system.stop_time
     short = run(tool, system, path, stop, case.record)
     long = run(tool, system, path, 3 * stop, case.record)
-    assert long["time"][-1] == pytest.approx(3 * stop)
+    # libcosim's observer keeps the samples up to the last step's start
+    assert long["time"][-1] == pytest.approx(3 * stop, abs=1.5 * system.explicit_step_size)
     assert np.all(np.isfinite(case.error(long)))
     settled, at_stop = windows(case, short, stop)
     settled_long, at_end = windows(case, long, 3 * stop)
