@@ -8,12 +8,15 @@ its largest value over the last window of the long run is at most that over the 
 ending at the stop time (plus a floor of what the units' solvers resolve, 1e-9 rad). The
 bounds are the systems' own: the slew settles into 1e-4 rad by 40 s; slew3d into its
 settle band of 1e-3 rad by 50 s; the jitter study's imbalance holds the error near
-1.1e-6 rad, bound 1e-5 rad; the spin-up's bus rate follows the rigid craft's τt/J within
-the appendage's vibration, bound 5e-3 rad/s.
+1.1e-6 rad, bound 1e-5 rad. The spin-up has no attitude to settle: its error is the bus
+rate's relative difference from the monolithic unit (the same beam on a free hub, no
+coupling), 1e-4 from 2 s on in every master, bound 1e-3; it must not grow either (the
+difference itself grows with the rate the torque keeps adding).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from fmubeam.runtime.simulate import simulate
 from fmubeam.studies import metrics, spacecraft
 from fmubeam.studies.cosim import System, cosimulate, write_ssp
 from fmubeam.studies.spacecraft.pointing import (
@@ -66,7 +70,20 @@ def _pointing(commanded) -> Callable[[np.ndarray], np.ndarray]:
     return error
 
 
-SPINUP_RATE = 50.0 / (400.0 + spacecraft.AppendageDesign().rigid_inertia())  # τ / J, rad/s²
+@functools.cache
+def _monolithic_spinup(unit: str) -> np.ndarray:
+    """The spin-up as one unit, to three times its stop time: the coupling-free reference."""
+    return simulate(unit, start_values={"hub.torque": 50.0}, stop_time=30.0,
+                    output_interval=1e-3)  # fmt: skip
+
+
+def _spinup_error(result: np.ndarray) -> np.ndarray:
+    unit = spacecraft.build_units(appendages=1, cache_dir=os.environ.get("FMUBEAM_CACHE"))
+    reference = _monolithic_spinup(str(unit["monolithic"]))
+    rate = np.interp(result["time"], reference["time"], reference["hub.omega"])
+    return np.abs(result["bus.bus.omega"] - rate) / np.maximum(np.abs(rate), 1e-12)
+
+
 CASES = {
     "slew": Case(_slew, {"bus": ["bus.theta"]},
                  lambda r: np.abs(r["bus.bus.theta"] - 0.5), 40.0, 1e-4, 10.0),
@@ -74,9 +91,7 @@ CASES = {
                    _pointing(slew3d_study().commanded), 50.0, 1e-3, 10.0),
     "jitter": Case(_study(jitter_study), {"bus": QUATERNION},
                    _pointing(jitter_study().commanded), 30.0, 1e-5, 10.0),
-    "spinup": Case(_spinup, {"bus": ["bus.omega"]},
-                   lambda r: np.abs(r["bus.bus.omega"] - SPINUP_RATE * r["time"]), 0.0, 5e-3,
-                   2.0),
+    "spinup": Case(_spinup, {"bus": ["bus.omega"]}, _spinup_error, 2.0, 1e-3, 2.0),
 }  # fmt: skip
 
 
