@@ -112,3 +112,10 @@ def test_the_map_is_written_between_its_markers(tmp_path):
         "| toy | 0.003 | 0.02 | 0.02 | 0.02 | 0.02 | iterative 0.01 s (2) | 0.001 s (3) |" in text
     )
     assert "| toy, jacobi, constant | ✓ | ✓ | ✓ | ✓ | ✓ | ✗ |" in text
+
+
+def test_the_stability_command_refuses_an_unknown_system(capsys):
+    from fmubeam.cli import EXIT_USAGE, main
+
+    assert main(["stability", "slew", "nothing"]) == EXIT_USAGE
+    assert "unknown systems ['nothing']" in capsys.readouterr().err
