@@ -132,6 +132,18 @@ def _run_study(args: argparse.Namespace, say) -> int:
     )
     for path in outcome.files:
         print(f"wrote {path}")
+    cosim = outcome.runs["co-simulation"].result
+    if cosim is not None:
+        from fmubeam.studies.spacecraft.pointing import build_study_units, study_system
+
+        study = outcome.study
+        system = study_system(study, build_study_units(study))
+        coupling = (
+            args.method or study.method,
+            args.extrapolation or study.extrapolation,
+            args.step or study.step_size,
+        )
+        _check_stability(system, cosim, coupling, say)
     for label, run in outcome.runs.items():
         if run.failure:
             error("cosim", f"{args.system}: the {label} run failed: {run.failure}")
