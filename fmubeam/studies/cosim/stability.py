@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg
 
-from fmubeam.runtime.instance import UnitCallError, UnitInstance
+from fmubeam.runtime.instance import UnitCallError, UnitInstance, UnitLoadError
 from fmubeam.studies.cosim.system import System, _check_method
 
 log = logging.getLogger(__name__)
@@ -63,7 +63,8 @@ DIFFERENCE_STEP = 1e-6  # relative step of the central differences
 
 
 class NotLinearizable(ValueError):
-    """A unit cannot be linearised here (no Model Exchange, no directional derivatives)."""
+    """A unit cannot be linearised here (no FMI 2.0 Model Exchange interface, or it failed,
+    or the run did not record its states)."""
 
 
 @dataclass(frozen=True)
@@ -436,7 +437,7 @@ def linearize_system(
                 linears[name] = linearizer.linearize(float(row["time"]), states, inputs)
             points.append(linears)
         return points
-    except UnitCallError as error:
+    except (UnitCallError, UnitLoadError) as error:
         raise NotLinearizable(f"a unit could not be linearised: {error}") from error
     finally:
         for linearizer in linearizers.values():
