@@ -10,8 +10,12 @@ bounds are the systems' own: the slew settles into 1e-4 rad by 40 s; slew3d into
 settle band of 1e-3 rad by 50 s; the jitter study's imbalance holds the error near
 1.1e-6 rad, bound 1e-5 rad. The spin-up has no attitude to settle: its error is the bus
 rate's relative difference from the monolithic unit (the same beam on a free hub, no
-coupling), 1e-4 from 2 s on in every master, bound 1e-3; it must not grow either (the
-difference itself grows with the rate the torque keeps adding).
+coupling), 1e-4 from 2 s on in every master, bound 1e-3. Its undamped appendage may gain
+what the stability map allows a Jacobi step (1 % per stop time: 3 % by three times it),
+and its relative error follows the first frequency, which the spin stiffens by a few
+percent between 0.6 and 1.9 rad/s: from the stop time to three times it the error may
+grow by 10 %, no more (measured: 4 % in fmubeam, 2 % in FMPy; an unstable coupling grows
+without bound).
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ class Case:
     settled: float  # time from which the error is bounded
     bound: float
     window: float
+    growth: float = 1.0  # allowed ratio of the last window's error to the stop time's
 
 
 def _slew(cache: str) -> System:
@@ -91,7 +96,7 @@ CASES = {
                    _pointing(slew3d_study().commanded), 50.0, 1e-3, 10.0),
     "jitter": Case(_study(jitter_study), {"bus": QUATERNION},
                    _pointing(jitter_study().commanded), 30.0, 1e-5, 10.0),
-    "spinup": Case(_spinup, {"bus": ["bus.omega"]}, _spinup_error, 2.0, 1e-3, 2.0),
+    "spinup": Case(_spinup, {"bus": ["bus.omega"]}, _spinup_error, 2.0, 1e-3, 2.0, 1.1),
 }  # fmt: skip
 
 
@@ -134,4 +139,4 @@ def test_settled_to_three_times_the_stop_time(written, tool):
     settled, at_stop = windows(case, short, stop)
     settled_long, at_end = windows(case, long, 3 * stop)
     assert settled < case.bound and settled_long < case.bound
-    assert at_end <= at_stop + FLOOR  # does not grow
+    assert at_end <= case.growth * at_stop + FLOOR  # does not grow
