@@ -6,7 +6,10 @@ also runs its monolithic and rigid counterparts and writes ``result.csv``,
 ``monolithic.csv``, ``rigid.csv``, ``<study>.png``, ``report.md`` and the SSP file.
 Progress and errors go to stderr. When a unit fails, what was computed up to then is
 written all the same, with the reason (``failure.txt``, or in the report), and the exit
-code is 1.
+code is 1. After the run the coupled loop is linearised along it
+(:mod:`fmubeam.studies.cosim.stability`): a step outside the stable region of the method
+used gets a warning naming the largest stable step. The coupling used is printed (a
+system whose units cannot save their state falls back from iterative to Jacobi).
 """
 
 from __future__ import annotations
