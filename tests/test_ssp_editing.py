@@ -25,6 +25,7 @@ from fmubeam.studies.cosim import cosimulate, read_ssp, write_ssp
 from tests.ssp_tools import rewrite_member, run_fmpy, run_libcosim
 
 STOP = 0.2
+pytestmark = pytest.mark.slow  # 5000 steps of 40 µs in libcosim and FMPy, four times
 
 
 @pytest.fixture()

@@ -134,7 +134,7 @@ def test_a_unit_without_the_file_starts_from_its_built_in_values(bus):
     assert read_start_values(bus) == {}
 
 
-@pytest.mark.parametrize("fmi_version", [2, 3])
+@pytest.mark.parametrize("fmi_version", [2, pytest.param(3, marks=pytest.mark.slow)])
 def test_a_value_the_importer_sets_wins_over_the_carried_one(fmu_cache_dir, tmp_path, fmi_version):
     """Carried: J = 200, τ = 4, ω₀ = 0.1. The importer sets J = 250 and ω₀ = 0 before
     initialisation, and the input τ = 10 after it: the run follows ω = ω₀ + τ t / J with
