@@ -6,7 +6,10 @@ also runs its monolithic and rigid counterparts and writes ``result.csv``,
 ``monolithic.csv``, ``rigid.csv``, ``<study>.png``, ``report.md`` and the SSP file.
 Progress and errors go to stderr. When a unit fails, what was computed up to then is
 written all the same, with the reason (``failure.txt``, or in the report), and the exit
-code is 1.
+code is 1. After the run the coupled loop is linearised along it
+(:mod:`fmubeam.studies.cosim.stability`): a step outside the stable region of the method
+used gets a warning naming the largest stable step. The coupling used is printed (a
+system whose units cannot save their state falls back from iterative to Jacobi).
 """
 
 from __future__ import annotations
@@ -89,6 +92,34 @@ def _say(args: argparse.Namespace):
     return say
 
 
+def _check_stability(system, result, coupling: tuple[str, str, float], say) -> None:
+    """Warn when the run's step and method lie outside the loop's stable region, linearised
+    along the run; say why when a unit cannot be linearised."""
+    from fmubeam.studies.cosim.stability import (
+        LinearLoop,
+        Loop,
+        NotLinearizable,
+        linearize_system,
+        operating_times,
+    )
+
+    method, extrapolation, step = coupling
+    if len(result) < 2:
+        return
+    try:
+        times = operating_times(float(result["time"][-1]), float(result["time"][0]))
+        points = linearize_system(system, result, times)
+        linear = LinearLoop(Loop.of(system), points, times[-1] - float(result["time"][0]))
+    except NotLinearizable as reason:
+        say(f"{system.name}: stability not checked: {reason}")
+        return
+    message = linear.warning(step, method, extrapolation)
+    if message is None:
+        say(f"{system.name}: the coupled loop is stable at {step:g} s (linearised along the run)")
+    else:  # shown even with -q
+        print(f"fmubeam cosim: warning: {system.name}: {message}", file=sys.stderr, flush=True)
+
+
 def _run_study(args: argparse.Namespace, say) -> int:
     from fmubeam.studies.spacecraft.pointing import STUDIES
     from fmubeam.studies.spacecraft.study import run_study
@@ -104,6 +135,18 @@ def _run_study(args: argparse.Namespace, say) -> int:
     )
     for path in outcome.files:
         print(f"wrote {path}")
+    cosim = outcome.runs["co-simulation"].result
+    if cosim is not None:
+        from fmubeam.studies.spacecraft.pointing import build_study_units, study_system
+
+        study = outcome.study
+        system = study_system(study, build_study_units(study))
+        coupling = (
+            args.method or study.method,
+            args.extrapolation or study.extrapolation,
+            args.step or study.step_size,
+        )
+        _check_stability(system, cosim, coupling, say)
     for label, run in outcome.runs.items():
         if run.failure:
             error("cosim", f"{args.system}: the {label} run failed: {run.failure}")
@@ -128,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
         write_csv,
         write_ssp,
     )
+    from fmubeam.studies.cosim.stability import recorded_variables
     from fmubeam.studies.spacecraft.systems import BUILT_IN_SYSTEMS, built_in_system
 
     say = _say(args)
@@ -156,6 +200,7 @@ def run(args: argparse.Namespace) -> int:
             say(f"{system.name}: t = {now:g} of {end:g} s")
 
     started = time.perf_counter()
+    master = None
     try:
         with CoSimulation(system) as master:
             result = master.run(
@@ -165,6 +210,7 @@ def run(args: argparse.Namespace) -> int:
                 args.extrapolation,
                 tolerance=args.tolerance,
                 acceleration=args.acceleration,
+                record=recorded_variables(system),
                 progress=report,
             )
             statistics = master.statistics
@@ -174,7 +220,12 @@ def run(args: argparse.Namespace) -> int:
         if failure.partial is not None and len(failure.partial):
             path = write_csv(failure.partial, output / "result.csv")
             error("cosim", f"kept the result up to t = {failure.partial['time'][-1]:g} s: {path}")
+            if master is not None and master.coupling is not None:
+                _check_stability(system, failure.partial, master.coupling, say)
         return EXIT_FAILURE
+    method, extrapolation, step = master.coupling
+    say(f"{system.name}: coupled with {method} ({extrapolation} extrapolation) at {step:g} s")
+    _check_stability(system, result, master.coupling, say)
     elapsed = time.perf_counter() - started
     csv_path = write_csv(result, output / "result.csv")
     figure = plot_result(result, output / "cosim.png", title=system.description or system.name)
