@@ -10,8 +10,10 @@
     fmubeam cosim slew -o out             # bus + appendages + controller + wheel
 
 One module per command, each registered with :func:`fmubeam.cli.registry.command` (see
-that module for the convention). Exit codes: 0 success, 1 the work failed (compiler,
-solver, files), 2 bad usage or bad input; errors go to stderr.
+that module for the convention). Exit codes: 0 everything asked for was done, 1 the work
+failed (compiler, solver, files), 2 bad usage or bad input (found before any work), 3 some
+runs failed (named on stderr, marked in the results), 130 interrupted (Ctrl-C), 143
+terminated (SIGTERM); errors go to stderr.
 """
 
 from __future__ import annotations
@@ -35,9 +37,29 @@ from fmubeam.cli import (  # noqa: F401  (importing a command module registers i
     sweep,
     validate,
 )
-from fmubeam.cli.registry import COMMANDS, EXIT_FAILURE, EXIT_OK, EXIT_USAGE, command
+from fmubeam.cli.registry import (
+    COMMANDS,
+    EXIT_FAILURE,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_RUNS_FAILED,
+    EXIT_TERMINATED,
+    EXIT_USAGE,
+    command,
+)
 
-__all__ = ["COMMANDS", "EXIT_FAILURE", "EXIT_OK", "EXIT_USAGE", "command", "main", "make_parser"]
+__all__ = [
+    "COMMANDS",
+    "EXIT_FAILURE",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_RUNS_FAILED",
+    "EXIT_TERMINATED",
+    "EXIT_USAGE",
+    "command",
+    "main",
+    "make_parser",
+]
 
 
 def make_parser(declare: Collection[str] | None = None) -> argparse.ArgumentParser:
@@ -77,7 +99,7 @@ def _terminated(number: int, frame: object) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 ok, 1 failure, 2 bad usage/scene,
-    130 interrupted, 143 terminated by SIGTERM)."""
+    3 some runs failed, 130 interrupted, 143 terminated by SIGTERM)."""
     argv = sys.argv[1:] if argv is None else argv
     # the options before the command are flags only, so the first other word names it
     named = next((word for word in argv if not word.startswith("-")), None)
@@ -97,10 +119,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_OK
     except Terminated:
         print("fmubeam: terminated (SIGTERM)", file=sys.stderr)
-        return 128 + signal.SIGTERM
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("fmubeam: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as error:  # the work failed: compiler, solver, files
         print(f"fmubeam: {args.command} failed: {type(error).__name__}: {error}", file=sys.stderr)
         return EXIT_FAILURE

@@ -19,6 +19,7 @@ from pathlib import Path
 from fmubeam.cli.registry import (
     EXIT_FAILURE,
     EXIT_OK,
+    EXIT_RUNS_FAILED,
     EXIT_USAGE,
     command,
     default_output,
@@ -107,7 +108,7 @@ def _run_study(args: argparse.Namespace, say) -> int:
     for label, run in outcome.runs.items():
         if run.failure:
             error("cosim", f"{args.system}: the {label} run failed: {run.failure}")
-    return EXIT_FAILURE if outcome.failed else EXIT_OK
+    return EXIT_RUNS_FAILED if outcome.failed else EXIT_OK
 
 
 @command(

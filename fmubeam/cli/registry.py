@@ -5,8 +5,11 @@ declares its options (each with a help text) and a function ``run(args) -> exit 
 registered with :func:`command`. Numerical work is imported inside ``run``, and
 ``fmubeam.cli.main`` declares the options of the command it runs only, so that ``fmubeam
 --help`` and a command's ``--help`` start without loading numpy, CasADi or FMPy. Exit
-codes: :data:`EXIT_OK`, :data:`EXIT_FAILURE` (the work failed: compiler, solver, files),
-:data:`EXIT_USAGE` (bad usage or bad input).
+codes: :data:`EXIT_OK` (everything asked for was done), :data:`EXIT_FAILURE` (the work
+failed: compiler, solver, files), :data:`EXIT_USAGE` (bad usage or bad input, found before
+any work), :data:`EXIT_RUNS_FAILED` (the command finished, but some of its runs failed:
+their count and names on stderr, their rows marked in the results), :data:`EXIT_INTERRUPTED`
+(Ctrl-C) and :data:`EXIT_TERMINATED` (SIGTERM).
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ from pathlib import Path
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
+EXIT_RUNS_FAILED = 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 Arguments = Callable[[argparse.ArgumentParser], None]
 Run = Callable[[argparse.Namespace], int]

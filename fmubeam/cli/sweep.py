@@ -9,11 +9,13 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
 from fmubeam.cli.registry import (
     EXIT_OK,
+    EXIT_RUNS_FAILED,
     EXIT_USAGE,
     command,
     default_output,
@@ -190,10 +192,26 @@ def run(args: argparse.Namespace) -> int:
         chunk_size=args.chunk_size, output=folder / "sweep.csv",
         retry_failed=args.retry_failed, progress=not (args.no_progress or quiet(args)),
     )  # fmt: skip
-    failed = sum(r["status"] != OK for r in rows)
-    print(f"{len(rows)} runs, {failed} failed: {folder / 'sweep.csv'}")
+    failed = [row for row in rows if row["status"] != OK]
+    print(f"{len(rows)} runs, {len(failed)} failed: {folder / 'sweep.csv'}")
     if args.plot != "none" and grid and rows:
         path = plot_sweep(rows, x=next(iter(grid)), y=args.plot, path=folder / "sweep.png",
                           units=column_units(units, list(rows[0])))  # fmt: skip
         print(f"plot: {path}")
+    if failed:
+        report_failed(failed, list(grid), folder / "sweep.csv")
+        return EXIT_RUNS_FAILED
     return EXIT_OK
+
+
+def report_failed(
+    failed: list[dict[str, Any]], swept: list[str], table: Path, shown: int = 20
+) -> None:
+    """Name the failed runs on stderr (unit, swept values, reason), the first ``shown``."""
+    error("sweep", f"{len(failed)} run(s) failed (status 'failed' in {table}):")
+    for row in failed[:shown]:
+        values = ", ".join(f"{name} = {row[name]:g}" for name in swept if name in row)
+        where = f"{row['unit']}" + (f" at {values}" if values else "")
+        print(f"  {where}: {row['message']}", file=sys.stderr)
+    if len(failed) > shown:
+        print(f"  ... and {len(failed) - shown} more", file=sys.stderr)
