@@ -265,7 +265,9 @@ def test_sweep_command_writes_the_table_and_the_plot(
         "--modes", "2", "--stop-time", "10", "--output-interval", "0.1", "--bound", "tip.v=5",
         "--at", "tip.v=5", "--workers", "1", "-o", str(tmp_path),
     ])  # fmt: skip
-    assert status == 0
+    # conventional (no stiffening) diverges past its critical spin: its 6 rad/s run fails
+    # the bound, so the sweep finished with a failed run (exit 3)
+    assert status == 3
     with (tmp_path / "sweep.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 6 and {r["unit"] for r in rows} == {"kane", "conventional"}

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from fmubeam.cli import EXIT_RUNS_FAILED
+from fmubeam.cli import EXIT_RUNS_FAILED, EXIT_USAGE
 from fmubeam.cli import main as fmubeam
 from fmubeam.studies.batch import FAILED, OK
 
@@ -39,3 +39,91 @@ def test_a_sweep_with_a_failed_run_exits_3_and_names_it(
         rows = {row["spinup.Omega_s [rad/s]"]: row for row in csv.DictReader(handle)}
     assert rows["2.0"]["status"] == OK and rows["10.0"]["status"] == FAILED
     assert "tip.v" in rows["10.0"]["message"]
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["build", "kane_spinup"],
+        ["simulate", "kane_spinup"],
+        ["sweep", "--grid", "spinup.Omega_s=2,4", "--modes", "2"],
+        ["linearize", "kane_spinup"],
+        ["demo"],
+    ],
+    ids=lambda words: words[0],
+)
+def test_an_output_folder_that_cannot_be_written_exits_2_before_any_build(
+    command: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from fmubeam.fmu import build as fmu_build
+
+    def no_build(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a unit was built before the output folder was checked")
+
+    monkeypatch.setattr(fmu_build, "build_fmu", no_build)
+    monkeypatch.setattr("fmubeam.fmu.build_fmu", no_build)
+    assert fmubeam(["-q", *command, "-o", "/proc/nope"]) == EXIT_USAGE
+    assert "output folder /proc/nope cannot be written" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("option", "instead"),
+    [(["--formulation", "kane"], "--grid formulation=KEYS"), (["--beam", "wu1992"], "[beam]")],
+)
+def test_sweep_options_that_do_nothing_with_a_scene_exit_2(
+    option: list[str], instead: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    output = tmp_path / "out"
+    assert fmubeam(["-q", "sweep", "kane_spinup", *option, "-o", str(output)]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert f"{option[0]} {option[1]} describes the unit when no scene is given" in err
+    assert instead in err and not output.exists()
+
+
+@pytest.mark.parametrize(
+    ("grid", "message"),
+    [
+        ("spinup.T_s=5,-1", "value -1 for spinup.T_s is outside its declared range (0, inf]"),
+        ("beam.L=0", "value 0 for beam.L is outside its declared range (0, inf]"),
+        ("solver.rtol=2", "solver.rtol = 2.0 is above its maximum 1"),
+    ],
+)
+def test_swept_values_outside_the_declared_range_exit_2_before_any_build(
+    grid: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    output = tmp_path / "out"
+    assert fmubeam(["-q", "sweep", "--grid", grid, "--modes", "2", "-o", str(output)]) == 2
+    assert message in capsys.readouterr().err and not output.exists()
+
+
+def test_scene_values_outside_the_declared_range_are_a_scene_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scene = tmp_path / "scene.toml"
+    scene.write_text(
+        'formulation = "kane"\n[beam]\npreset = "kane1987"\n[hub]\nkind = "spinup"\n'
+        "Omega_s = 4.0\nT_s = 5.0\n[modes]\ninplane = 2\n"
+        '[simulation.parameters]\n"beam.EI" = -3.0\n'
+    )
+    output = tmp_path / "out"
+    assert fmubeam(["-q", "simulate", str(scene), "-o", str(output)]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "simulation.parameters.beam.EI: value -3 for beam.EI is outside" in err
+    assert not output.exists()
+
+
+def test_fmi3_and_fmi2_builds_into_one_folder_keep_both_units(cache: Path, tmp_path: Path) -> None:
+    import fmpy
+
+    scene = tmp_path / "small.toml"
+    scene.write_text(
+        'name = "small"\nformulation = "kane"\n[beam]\npreset = "kane1987"\n[hub]\n'
+        'kind = "constant"\nOmega = 2.0\n[modes]\ninplane = 1\n'
+    )
+    assert fmubeam(["-q", "build", str(scene), "--fmi-version", "3", "-o", str(tmp_path)]) == 0
+    assert fmubeam(["-q", "build", str(scene), "-o", str(tmp_path)]) == 0
+    versions = {
+        path.name: fmpy.read_model_description(str(path)).fmiVersion
+        for path in tmp_path.glob("*.fmu")
+    }
+    assert versions == {"small_kane.fmu": "2.0", "small_kane_fmi3.fmu": "3.0"}

@@ -45,6 +45,7 @@ from fmubeam.cli.registry import (
     EXIT_RUNS_FAILED,
     EXIT_TERMINATED,
     EXIT_USAGE,
+    UsageError,
     command,
 )
 
@@ -111,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         return args.run(args)
-    except SceneError as error:
+    except (SceneError, UsageError) as error:
         print(f"fmubeam: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # the reader of our output went away (e.g. `| head`)

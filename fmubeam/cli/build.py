@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from fmubeam.cli.registry import (
     EXIT_OK,
@@ -14,6 +13,7 @@ from fmubeam.cli.registry import (
     error,
     formulations_argument,
     load,
+    output_folder,
     positive_number,
     quiet,
     scene_argument,
@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from fmubeam.studies.scenes import build_scene_units
 
     scene = load(args)
+    output = output_folder(args.output or default_output(scene.name))
     if args.error_budget is not None:
         measuring = Progress(None, enabled=not quiet(args))
         try:
@@ -71,7 +72,6 @@ def run(args: argparse.Namespace) -> int:
             f"{choice['stop_time']:g} s): {choice['formulation']}, modes {choice['modes']}, "
             f"solver {choice['solver']} (measured error {choice['measured_error']:.2g} m)"
         )
-    output = Path(args.output or default_output(scene.name))
     progress = Progress(len(scene.formulations), enabled=not quiet(args))
     units = build_scene_units(scene, output, progress=progress, fmi_version=args.fmi_version)
     progress.done()

@@ -24,6 +24,7 @@ from fmubeam.cli.registry import (
     command,
     default_output,
     error,
+    output_folder,
     positive_number,
     quiet,
 )
@@ -132,25 +133,24 @@ def run(args: argparse.Namespace) -> int:
     from fmubeam.studies.spacecraft.systems import BUILT_IN_SYSTEMS, built_in_system
 
     say = _say(args)
-    output = Path(args.output)
+    if str(args.system) not in (*_studies(), *BUILT_IN_SYSTEMS) and not Path(args.system).is_file():
+        error("cosim", f"no such file or built-in system: {args.system}")
+        return EXIT_USAGE
+    output = output_folder(args.output)
+    output.mkdir(parents=True, exist_ok=True)
     if str(args.system) in _studies():
         return _run_study(args, say)
     if str(args.system) in BUILT_IN_SYSTEMS:
-        output.mkdir(parents=True, exist_ok=True)
         say(f"{args.system}: building the units (cached ones are reused)")
         system = built_in_system(args.system)
         ssp_path = write_ssp(system, output / f"{system.name}.ssp")
         print(f"wrote {ssp_path}")
-    elif Path(args.system).is_file():
-        output.mkdir(parents=True, exist_ok=True)
+    else:
         try:
             system = read_ssp(args.system, output / "units")
         except SSPError as failure:
             error("cosim", failure)
             return EXIT_USAGE
-    else:
-        error("cosim", f"no such file or built-in system: {args.system}")
-        return EXIT_USAGE
 
     def report(now: float, end: float) -> None:
         if round(100 * now / end) % 10 == 0:

@@ -9,6 +9,7 @@ from fmubeam.cli.registry import (
     Progress,
     command,
     default_output,
+    output_folder,
     quiet,
     stop_time_argument,
 )
@@ -44,9 +45,10 @@ def run(args: argparse.Namespace) -> int:
 
     scene_path = args.scene or DEFAULT_SCENE
     count = len(args.formulations or load_scene(scene_path).formulations)
+    output = output_folder(args.output)
     progress = Progress(2 * count + 1, enabled=not quiet(args))
     result = run_demo(
-        args.output,
+        output,
         formulation_keys=args.formulations,
         stop_time=args.stop_time,
         scene_path=scene_path,

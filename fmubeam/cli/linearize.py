@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fmubeam.cli.registry import (
@@ -27,6 +26,7 @@ from fmubeam.cli.registry import (
     error,
     formulations_argument,
     load,
+    output_folder,
     positive_integer,
     quiet,
     scene_argument,
@@ -149,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         error("linearize", f"--time {args.time} is not a finite number")
         return EXIT_USAGE
     scene = load(args)
-    output = Path(args.output or default_output(scene.name) / "linear")
+    output = output_folder(args.output or default_output(scene.name) / "linear")
     progress = Progress(enabled=not quiet(args))
     if args.campbell is not None:
         progress(f"Campbell diagram of {len(scene.formulations)} formulations")

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 from fmubeam.cli.registry import (
     EXIT_FAILURE,
@@ -26,6 +25,7 @@ from fmubeam.cli.registry import (
     EXIT_USAGE,
     command,
     default_output,
+    output_folder,
     positive_integer,
     positive_number,
     quiet,
@@ -163,7 +163,6 @@ def run(args: argparse.Namespace) -> int:
     )
     from fmubeam.studies.scenes import SceneError
 
-    output = Path(args.output)
     try:
         problem, scene_problem = problem_from_arguments(args)
         transcription = Transcription(
@@ -175,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
         )
         if args.replay_on:
             formulations.get(args.replay_on)  # a ValueError naming the keys
+        output = output_folder(args.output)
         result = solve_spinup(problem, transcription)
     except (OptimalControlError, SceneError, ValueError) as error:
         report_error("optimize", error)

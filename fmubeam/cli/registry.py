@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -58,6 +59,35 @@ def command(name: str, help: str, arguments: Arguments, description: str | None 
         return run
 
     return register
+
+
+class UsageError(ValueError):
+    """Bad usage a command finds before any work (an output folder it cannot write, an
+    option that does nothing here): ``fmubeam.cli.main`` prints it and exits 2."""
+
+
+def output_folder(path: str | Path) -> Path:
+    """The output folder, checked to be writable before any work: a file is made and
+    removed in it, or in its nearest existing parent when it does not exist yet (it is
+    not created here, so a command refused later leaves nothing). A folder that cannot be
+    written stops the command with a UsageError (exit 2) before any unit is built rather
+    than after the work."""
+    folder = Path(path)
+    existing = folder.absolute()
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    try:
+        if not existing.is_dir():
+            raise NotADirectoryError(20, "not a folder")
+        with tempfile.TemporaryFile(dir=existing, prefix=".fmubeam-probe-"):
+            pass
+    except OSError as problem:
+        reason = problem.strerror or str(problem)
+        raise UsageError(
+            f"the output folder {folder} cannot be written ({reason}); give -o a folder "
+            "you can write"
+        ) from None
+    return folder
 
 
 def error(command_name: str, message: object) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from fmubeam.cli.registry import (
     EXIT_OK,
@@ -12,6 +11,7 @@ from fmubeam.cli.registry import (
     default_output,
     formulations_argument,
     load,
+    output_folder,
     quiet,
     scene_argument,
     stop_time_argument,
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     scene = load(args)
-    output = Path(args.output or default_output(scene.name))
+    output = output_folder(args.output or default_output(scene.name))
     progress = Progress(2 * len(scene.formulations), enabled=not quiet(args))
     units = build_scene_units(scene, progress=progress)
     simulate_scene(scene, units, stop_time=args.stop_time, progress=progress)

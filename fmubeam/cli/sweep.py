@@ -17,9 +17,11 @@ from fmubeam.cli.registry import (
     EXIT_OK,
     EXIT_RUNS_FAILED,
     EXIT_USAGE,
+    UsageError,
     command,
     default_output,
     error,
+    output_folder,
     positive_integer,
     positive_number,
     quiet,
@@ -54,10 +56,11 @@ def arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grid", action="append", type=parse_assignment, default=[],
                         metavar="NAME=VALUES", help="swept values: start:stop:step, a,b,c or "
                         "one value; 'formulation=kane,vigneron' sweeps formulations")  # fmt: skip
-    parser.add_argument("--formulation", default="kane", help="without a scene: formulation "
-                        "key(s), comma separated (default kane)")  # fmt: skip
-    parser.add_argument("--beam", default="kane1987", help="without a scene: beam preset "
-                        "(default kane1987)")  # fmt: skip
+    parser.add_argument("--formulation", default=None, help="without a scene: formulation "
+                        "key(s), comma separated (default kane); with a scene, use --grid "
+                        "formulation=KEYS")  # fmt: skip
+    parser.add_argument("--beam", default=None, help="without a scene: beam preset "
+                        "(default kane1987); a scene has its own beam")  # fmt: skip
     parser.add_argument("--modes", type=positive_integer("modes"), default=None,
                         help="in-plane bending modes (overrides the scene's)")  # fmt: skip
     parser.add_argument("--stop-time", type=positive_number("the stop time"), default=None,
@@ -100,10 +103,19 @@ def models_of(args: argparse.Namespace, formulations: list[str]) -> dict[str, An
         from fmubeam.model.modes import Modes
 
         modes = Modes(inplane=args.modes) if args.modes else None
-        keys = formulations or args.formulation.split(",")
-        models = unit_models(keys, beam=args.beam, modes=modes)
+        keys = formulations or (args.formulation or "kane").split(",")
+        models = unit_models(keys, beam=args.beam or "kane1987", modes=modes)
         return {"models": models, "scene": None, "unit_values": {}, "stop_time": None,
                 "output_interval": None}  # fmt: skip
+    for option, value, instead in (
+        ("--formulation", args.formulation, "--grid formulation=KEYS"),
+        ("--beam", args.beam, "the scene's [beam] table"),
+    ):
+        if value is not None:
+            raise UsageError(
+                f"{option} {value} describes the unit when no scene is given; with the scene "
+                f"{args.scene}, use {instead}"
+            )
     scene = load_scene(args.scene)
     if scene.inputs:
         raise SceneError(
@@ -169,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
         bounds = {name: float(value) for name, value in args.bound}
         samples = {name: [float(v) for v in parse_values(value)] for name, value in args.at}
         found = models_of(args, formulations)
-        check_names(found["models"], settable=list(grid), recorded=[*bounds, *samples])
+        check_names(found["models"], settable=grid, recorded=[*bounds, *samples])
         plottable = [*SUMMARY_NAMES, *(sample_column(n, t) for n, ts in samples.items()
                                        for t in ts)]  # fmt: skip
         if args.plot not in (*plottable, "none"):
@@ -180,8 +192,8 @@ def run(args: argparse.Namespace) -> int:
     except (SceneError, ValueError) as problem:
         error("sweep", problem)
         return EXIT_USAGE
+    folder = output_folder(args.output)
     units = build(found)
-    folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
     rows = sweep(
         units, grid, unit_values=found["unit_values"],

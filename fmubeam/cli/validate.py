@@ -6,7 +6,14 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from fmubeam.cli.registry import EXIT_OK, command, default_output, positive_integer, quiet
+from fmubeam.cli.registry import (
+    EXIT_OK,
+    command,
+    default_output,
+    output_folder,
+    positive_integer,
+    quiet,
+)
 
 
 def arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
 
     settings = StudySettings.quick() if args.quick else StudySettings()
     settings = replace(settings, workers=args.workers, cache_dir=args.cache_dir)
+    output_folder(args.output)
     silent = {"progress": lambda message: None} if quiet(args) else {}
     study = run_study(settings, **silent)
     command_line = "fmubeam validate-formulations -o " + str(args.output)

@@ -53,6 +53,19 @@ class Variable:
         if self.min_exclusive and self.min is None:
             raise ValueError(f"variable {self.name!r}: min_exclusive needs a min")
 
+    def range_error(self, value: float) -> str | None:
+        """Why ``value`` is outside the declared min/max (as the unit refuses it), or None."""
+        low = -math.inf if self.min is None else self.min
+        high = math.inf if self.max is None else self.max
+        below = value <= low if self.min_exclusive else value < low
+        if not (below or value > high):
+            return None
+        opening = "(" if self.min_exclusive else "["
+        return (
+            f"value {value:g} for {self.name} is outside its declared range "
+            f"{opening}{low:g}, {high:g}]"
+        )
+
 
 @dataclass(frozen=True)
 class Mechanics:

@@ -249,14 +249,18 @@ def unit_models(
 
 
 def check_names(
-    models: Mapping[str, Any], settable: Sequence[str] = (), recorded: Sequence[str] = ()
+    models: Mapping[str, Any],
+    settable: Sequence[str] | Mapping[str, Sequence[float]] = (),
+    recorded: Sequence[str] = (),
 ) -> None:
     """Every swept name is a settable variable (state, input, parameter, ``solver.*``) and
     every bounded or sampled name a recorded one (output or state) of every model; a
-    ValueError names the unit, the name, the closest allowed names and all of them."""
+    ValueError names the unit, the name, the closest allowed names and all of them. When
+    ``settable`` maps the names to their swept values, each value must lie in the
+    variable's declared range (a ValueError names the unit, the value and the range)."""
     import difflib
 
-    from fmubeam.fmu.solver import SOLVER_PARAMETER_NAMES
+    from fmubeam.fmu.solver import BY_NAME, SOLVER_PARAMETER_NAMES
 
     for label, model in models.items():
         states = list(model.state_names)
@@ -275,6 +279,17 @@ def check_names(
                     f"unit {label!r} has no {what} variable {name!r}{hint}; {what}: "
                     f"{', '.join(allowed[what])}"
                 )
+        if not isinstance(settable, Mapping):
+            continue
+        declared = {v.name: v for v in model.states + model.inputs + model.parameters}
+        for name, values in settable.items():
+            for value in values:
+                if name in BY_NAME:
+                    BY_NAME[name].check(value)
+                    continue
+                problem = declared[name].range_error(value)
+                if problem:
+                    raise ValueError(f"unit {label!r}: {problem}")
 
 
 def build_units(

@@ -26,6 +26,12 @@ class UnitRun:
     run_seconds: float = 0.0
 
 
+def unit_file_name(name: str, fmi_version: int) -> str:
+    """``NAME.fmu`` for an FMI 2.0 unit, ``NAME_fmi3.fmu`` for FMI 3.0: building one
+    version never overwrites the other's unit in the same folder."""
+    return f"{name}.fmu" if fmi_version == 2 else f"{name}_fmi{fmi_version}.fmu"
+
+
 def build_scene_units(
     scene: Scene,
     directory: str | Path | None = None,
@@ -36,7 +42,8 @@ def build_scene_units(
     """Build (or take from the cache) the unit of every formulation of the scene.
 
     Every model is built and every name checked before the first unit is written.
-    ``directory`` None leaves the units in the cache; ``fmi_version`` is 2 or 3.
+    ``directory`` None leaves the units in the cache; ``fmi_version`` is 2 or 3 (the
+    file names differ, :func:`unit_file_name`, so one folder can hold both).
     """
     from fmubeam.fmu import build_fmu
     from fmubeam.fmu.build import check_fmi_version
@@ -48,7 +55,9 @@ def build_scene_units(
         if progress:
             progress(f"building {model.name}")
         started = time.perf_counter()
-        target = None if directory is None else Path(directory) / f"{model.name}.fmu"
+        target = (
+            None if directory is None else Path(directory) / unit_file_name(model.name, fmi_version)
+        )
         path = build_fmu(model, target, cache_dir, solver=scene.solver, fmi_version=fmi_version)
         units[key] = UnitRun(key, Path(path), time.perf_counter() - started, model)
     return units

@@ -237,7 +237,8 @@ class Scene:
 
 def check_names(scene: Scene, models: Mapping[str, Model]) -> None:
     """Every start value, parameter, input, output and fixed parameter the scene names
-    exists in at least one of its units."""
+    exists in at least one of its units, and every value is inside the declared range of
+    the variable in each unit that has it (the unit would refuse it at run time)."""
     origin = scene.source
 
     def union(attribute: str) -> set[str]:
@@ -271,6 +272,16 @@ def check_names(scene: Scene, models: Mapping[str, Model]) -> None:
                 f"{origin}: {key}: {name!r} is not one of the {what} of the scene's units; "
                 f"allowed: {', '.join(sorted(allowed)) or 'none'}"
             )
+    for key, table in (
+        ("simulation.start_values", scene.start_values),
+        ("simulation.parameters", scene.parameters),
+    ):
+        for model in models.values():
+            declared = {v.name: v for v in model.states + model.parameters}
+            for name, value in table.items():
+                problem = name in declared and declared[name].range_error(value)
+                if problem:
+                    raise SceneError(f"{origin}: {key}.{name}: {problem} (unit {model.name})")
     folded = set().union(*(m.summary.fixed for m in models.values()))
     for name in scene.fixed:
         if name not in folded:
