@@ -168,7 +168,7 @@ def test_build_and_simulate_write_units_csv_and_plot(tmp_path: Path, cached, cap
     assert names == ["kane_spinup.png", "kane_spinup_kane.csv", "kane_spinup_likins.csv"]
     with open(results / "kane_spinup_kane.csv") as stream:
         rows = list(csv.reader(stream))
-    assert rows[0][0] == "time" and "tip.v" in rows[0]
+    assert rows[0][0] == "time [s]" and "tip.v [m]" in rows[0]
     assert float(rows[-1][0]) == pytest.approx(2.0)
 
 
@@ -181,12 +181,12 @@ def test_demo_end_to_end(tmp_path: Path, cached, capsys) -> None:
     with open(output / "demo.csv") as stream:
         rows = list(csv.reader(stream))
     assert rows[0] == [
-        "time",
-        "hub.omega",
-        "conventional.tip.u",
-        "conventional.tip.v",
-        "kane.tip.u",
-        "kane.tip.v",
+        "time [s]",
+        "hub.omega [rad/s]",
+        "conventional.tip.u [m]",
+        "conventional.tip.v [m]",
+        "kane.tip.u [m]",
+        "kane.tip.v [m]",
     ]
     assert float(rows[-1][0]) == pytest.approx(20.0)
     report = (output / "report.md").read_text()

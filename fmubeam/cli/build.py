@@ -17,6 +17,7 @@ from fmubeam.cli.registry import (
     positive_number,
     quiet,
     scene_argument,
+    table,
 )
 
 
@@ -51,6 +52,25 @@ def arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def budget_table(choice: dict) -> str:
+    """The choice of ``--error-budget`` as a table: one row per quantity, units named."""
+    from fmubeam.fmu.solver import SolverMethod
+
+    modes = choice["modes"]
+    solver = dict(choice["solver"])
+    method = SolverMethod(int(solver.pop("solver.method")))
+    settings = ", ".join(f"{name.removeprefix('solver.')} {value:g}"
+                         for name, value in solver.items())  # fmt: skip
+    rows = [
+        ("formulation", choice["formulation"]),
+        ("modes", f"{modes['inplane']} in-plane, {modes['outofplane']} out-of-plane, "
+                  f"{modes['axial']} axial"),
+        ("solver", f"{method.label}" + (f" ({settings})" if settings else "")),
+        ("measured error [m]", f"{choice['measured_error']:.2g}"),
+    ]  # fmt: skip
+    return table(rows, ("quantity", "chosen"))
+
+
 @command("build", "build the FMI 2.0 (or 3.0) units of a scene", arguments)
 def run(args: argparse.Namespace) -> int:
     from fmubeam.studies.recommend import within_budget
@@ -67,12 +87,10 @@ def run(args: argparse.Namespace) -> int:
             return EXIT_USAGE
         measuring.done()
         how = "measured on demand, cached" if choice.get("measured_on_demand") else "shipped table"
-        print(
-            f"error budget {args.error_budget:g} m on {choice['case']} ({how}, "
-            f"{choice['stop_time']:g} s): {choice['formulation']}, modes {choice['modes']}, "
-            f"solver {choice['solver']} (measured error {choice['measured_error']:.2g} m)"
-        )
-    progress = Progress(len(scene.formulations), enabled=not quiet(args))
+        print(f"error budget {args.error_budget:g} m on {choice['case']} ({how}, "
+              f"{choice['stop_time']:g} s):")  # fmt: skip
+        print(budget_table(choice))
+    progress = Progress(len(scene.formulations), enabled=not quiet(args), what="build", unit="unit")
     units = build_scene_units(scene, output, progress=progress, fmi_version=args.fmi_version)
     progress.done()
     for unit in units.values():

@@ -9,6 +9,7 @@ from fmubeam.cli.registry import (
     Progress,
     command,
     default_output,
+    figure_format_argument,
     output_folder,
     quiet,
     stop_time_argument,
@@ -16,6 +17,7 @@ from fmubeam.cli.registry import (
 
 
 def arguments(parser: argparse.ArgumentParser) -> None:
+    figure_format_argument(parser)
     parser.add_argument(
         "-o",
         "--output",
@@ -53,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         stop_time=args.stop_time,
         scene_path=scene_path,
         progress=progress,
+        figure_format=args.format,
     )
     progress.done()
     for s in result.summaries:

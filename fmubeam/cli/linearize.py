@@ -24,6 +24,7 @@ from fmubeam.cli.registry import (
     command,
     default_output,
     error,
+    figure_format_argument,
     formulations_argument,
     load,
     output_folder,
@@ -69,6 +70,7 @@ def spin_range(text: str) -> np.ndarray:
 
 def arguments(parser: argparse.ArgumentParser) -> None:
     scene_argument(parser)
+    figure_format_argument(parser)
     parser.add_argument(
         "-o", "--output", metavar="DIR", help="folder for the files (default: out/<scene>/linear)"
     )
@@ -145,16 +147,20 @@ def run(args: argparse.Namespace) -> int:
     if args.spin is not None and not math.isfinite(args.spin):
         error("linearize", f"--spin {args.spin} is not a finite number")
         return EXIT_USAGE
+    if args.format != "png" and args.campbell is None:
+        error("linearize", f"--format {args.format} applies to the Campbell diagram only: "
+              "give --campbell SPINS, or drop --format")  # fmt: skip
+        return EXIT_USAGE
     if not math.isfinite(args.time):
         error("linearize", f"--time {args.time} is not a finite number")
         return EXIT_USAGE
     scene = load(args)
     output = output_folder(args.output or default_output(scene.name) / "linear")
-    progress = Progress(enabled=not quiet(args))
     if args.campbell is not None:
-        progress(f"Campbell diagram of {len(scene.formulations)} formulations")
+        points = len(scene.formulations) * len(args.campbell)
+        progress = Progress(points, enabled=not quiet(args), what="campbell", unit="point")
         try:
-            diagram = campbell(scene, args.campbell, branches=args.branches)
+            diagram = campbell(scene, args.campbell, branches=args.branches, progress=progress)
         except (RuntimeError, ValueError) as problem:
             progress.done()
             error("linearize", problem)
@@ -162,9 +168,10 @@ def run(args: argparse.Namespace) -> int:
         progress.done()
         for failure in diagram.failures:
             print(f"no steady spin: {failure}")
-        print(plot_campbell(diagram, output / "campbell.png"))
+        print(plot_campbell(diagram, output / f"campbell.{args.format}"))
         print(write_campbell_csv(diagram, output / "campbell.csv"))
         return EXIT_OK
+    progress = Progress(enabled=not quiet(args), what="linearize")
     progress(f"linearising {len(scene.formulations)} formulations")
     try:
         models = linearize_scene(

@@ -23,8 +23,10 @@ from fmubeam.cli.registry import (
     EXIT_FAILURE,
     EXIT_OK,
     EXIT_USAGE,
+    Progress,
     command,
     default_output,
+    figure_format_argument,
     output_folder,
     positive_integer,
     positive_number,
@@ -38,6 +40,7 @@ DESIGN_MODES = 3  # in-plane modes a design has by default: what 120 intervals r
 def arguments(parser: argparse.ArgumentParser) -> None:
     """The arguments of ``optimize`` (cheap: nothing numerical is imported here)."""
     parser.add_argument("scene", help="scene file, or the name of a shipped scene")
+    figure_format_argument(parser)
     seconds, rate, torque = positive_number("T"), positive_number("the rate"), positive_number
     parser.add_argument("--T", type=seconds, help="spin-up time, s (default: the scene's T_s)")
     parser.add_argument("--omega-s", type=rate, help="final spin rate, rad/s (scene's Omega_s)")
@@ -175,7 +178,13 @@ def run(args: argparse.Namespace) -> int:
         if args.replay_on:
             formulations.get(args.replay_on)  # a ValueError naming the keys
         output = output_folder(args.output)
-        result = solve_spinup(problem, transcription)
+        iterations = Progress(
+            transcription.max_iter, enabled=not quiet(args), what="optimize", unit="iteration"
+        )
+        try:
+            result = solve_spinup(problem, transcription, progress=iterations)
+        finally:
+            iterations.done()
     except (OptimalControlError, SceneError, ValueError) as error:
         report_error("optimize", error)
         return EXIT_USAGE
@@ -218,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
     failures = []
     for evaluation, suffix in checked + informative:
         comparison = compare_profiles(result, on=evaluation)
-        plot_comparison(comparison, output / f"comparison{suffix}.png")
+        plot_comparison(comparison, output / f"comparison{suffix}.{args.format}")
         modes = evaluation or problem
         label = (f"{comparison.formulation} unit ({modes.inplane_modes} in-plane, "
                  f"{modes.axial_modes} axial modes)")  # fmt: skip
@@ -243,7 +252,7 @@ def run(args: argparse.Namespace) -> int:
             },
         }
     (output / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(f"\nwritten: {output}/torque.csv, summary.json, comparison*.png")
+    print(f"\nwritten: {output}/torque.csv, summary.json, comparison*.{args.format}")
     if failures:
         report_error(
             "optimize",

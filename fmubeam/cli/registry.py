@@ -18,10 +18,13 @@ import argparse
 import math
 import sys
 import tempfile
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from fmubeam.studies.progress import Progress as Display
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -90,43 +93,28 @@ def output_folder(path: str | Path) -> Path:
     return folder
 
 
+def table(rows: list[tuple[str, ...]], header: tuple[str, ...]) -> str:
+    """Rows of text as an aligned plain-text table under ``header`` (for people; the
+    commands write CSV files for programs)."""
+    widths = [max(len(str(row[i])) for row in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(str(cell).ljust(width) for cell, width in zip(row, widths, strict=True))
+             for row in [header, tuple("-" * w for w in widths), *rows]]  # fmt: skip
+    return "\n".join("  " + line.rstrip() for line in lines)
+
+
+def Progress(
+    total: int | None = None, enabled: bool = True, what: str = "", unit: str = "step"
+) -> Display:
+    """The progress display of long work (a tqdm bar on a terminal, plain lines in a
+    log), imported only when a command runs so that ``--help`` loads nothing."""
+    from fmubeam.studies.progress import Progress as Display
+
+    return Display(total, enabled, what, unit)
+
+
 def error(command_name: str, message: object) -> None:
     """Print ``fmubeam <command>: <message>`` on stderr."""
     print(f"fmubeam {command_name}: {message}", file=sys.stderr)
-
-
-class Progress:
-    """A one-line progress display on stderr: ``[3/9 12.4 s] building kane_spinup_kane``.
-
-    On a terminal the line is rewritten in place; otherwise each step is one line.
-    """
-
-    def __init__(self, total: int | None = None, enabled: bool = True) -> None:
-        self.total = total
-        self.enabled = enabled
-        self.count = 0
-        self.started = time.perf_counter()
-        self.terminal = sys.stderr.isatty()
-        self.width = 0
-
-    def __call__(self, message: str) -> None:
-        if not self.enabled:
-            return
-        self.count += 1
-        elapsed = time.perf_counter() - self.started
-        step = f"{self.count}/{self.total}" if self.total else f"{self.count}"
-        line = f"[{step} {elapsed:5.1f} s] {message}"
-        if self.terminal:
-            sys.stderr.write("\r" + line.ljust(self.width))
-            self.width = len(line)
-        else:
-            sys.stderr.write(line + "\n")
-        sys.stderr.flush()
-
-    def done(self) -> None:
-        if self.enabled and self.terminal and self.width:
-            sys.stderr.write("\r" + " " * self.width + "\r")
-            sys.stderr.flush()
 
 
 # -- arguments several commands take ------------------------------------------------------
@@ -193,6 +181,18 @@ def stop_time_argument(parser: argparse.ArgumentParser) -> None:
         type=positive_number("stop time"),
         metavar="SECONDS",
         help="simulate this long instead (a number > 0)",
+    )
+
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def figure_format_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--format",
+        choices=FIGURE_FORMATS,
+        default="png",
+        help="file format of the figures: png (the default), svg or pdf",
     )
 
 

@@ -9,6 +9,7 @@ from fmubeam.cli.registry import (
     Progress,
     command,
     default_output,
+    figure_format_argument,
     formulations_argument,
     load,
     output_folder,
@@ -28,6 +29,12 @@ def arguments(parser: argparse.ArgumentParser) -> None:
     )
     formulations_argument(parser)
     stop_time_argument(parser)
+    figure_format_argument(parser)
+    parser.add_argument(
+        "--all-outputs",
+        action="store_true",
+        help="write every variable the run recorded (the states too), not only the scene's outputs",
+    )
 
 
 @command("simulate", "build and simulate a scene: a CSV per unit and a plot", arguments)
@@ -48,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     output.mkdir(parents=True, exist_ok=True)
     for unit in units.values():
         path = output / f"{unit.model.name}.csv"
-        write_result_csv(unit.result, path)
+        write_result_csv(unit.result, path, unit.model, all_outputs=args.all_outputs)
         print(f"{path}  (run {unit.run_seconds:.2f} s)")
-    print(plot_scene(scene, units, output / f"{scene.name}.png"))
+    print(plot_scene(scene, units, output / f"{scene.name}.{args.format}"))
     return EXIT_OK

@@ -21,6 +21,7 @@ from fmubeam.cli.registry import (
     command,
     default_output,
     error,
+    figure_format_argument,
     output_folder,
     positive_integer,
     positive_number,
@@ -87,6 +88,7 @@ def arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder (default: out/sweep)")  # fmt: skip
     parser.add_argument("--plot", default="peak_tip_v", help="summary column to plot against "
                         "the first swept parameter, or 'none' (default peak_tip_v)")  # fmt: skip
+    figure_format_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
 
 
@@ -207,7 +209,8 @@ def run(args: argparse.Namespace) -> int:
     failed = [row for row in rows if row["status"] != OK]
     print(f"{len(rows)} runs, {len(failed)} failed: {folder / 'sweep.csv'}")
     if args.plot != "none" and grid and rows:
-        path = plot_sweep(rows, x=next(iter(grid)), y=args.plot, path=folder / "sweep.png",
+        figure = folder / f"sweep.{args.format}"
+        path = plot_sweep(rows, x=next(iter(grid)), y=args.plot, path=figure,
                           units=column_units(units, list(rows[0])))  # fmt: skip
         print(f"plot: {path}")
     if failed:

@@ -86,8 +86,10 @@ def run_demo(
     scene_path: str | Path = DEFAULT_SCENE,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
+    figure_format: str = "png",
 ) -> DemoResult:
-    """Build, run and plot Kane's spin-up for the chosen formulations (default: the scene's)."""
+    """Build, run and plot Kane's spin-up for the chosen formulations (default: the scene's);
+    the figure is ``demo.<figure_format>`` (png, svg or pdf)."""
     started = time.perf_counter()
     scene = load_scene(scene_path)
     if formulation_keys:
@@ -114,23 +116,24 @@ def run_demo(
     output.mkdir(parents=True, exist_ok=True)
     if progress:
         progress("writing figure, CSV and report")
-    figure = plot_demo(scene, units, summaries, output / "demo.png")
+    figure = plot_demo(scene, units, summaries, output / f"demo.{figure_format}")
     table = write_csv(units, output / "demo.csv")
     seconds = time.perf_counter() - started
-    report = write_report(scene, summaries, output / "report.md", seconds)
+    report = write_report(scene, summaries, output / "report.md", seconds, figure.name)
     return DemoResult(scene, units, summaries, figure, table, report, seconds)
 
 
 def write_csv(units: dict[str, UnitRun], path: Path) -> Path:
-    """One row per output time: time, hub rate, then each formulation's tip outputs."""
+    """One row per output time: time, hub rate, then each formulation's tip outputs (each
+    header with its unit)."""
     first = next(iter(units.values())).result
-    columns: list[tuple[str, np.ndarray]] = [("time", first["time"])]
+    columns: list[tuple[str, np.ndarray]] = [("time [s]", first["time"])]
     if "hub.omega" in first.dtype.names:
-        columns.append(("hub.omega", first["hub.omega"]))
+        columns.append(("hub.omega [rad/s]", first["hub.omega"]))
     for key, unit in units.items():
         for name in ("tip.u", "tip.v"):
             if name in unit.result.dtype.names:
-                columns.append((f"{key}.{name}", unit.result[name]))
+                columns.append((f"{key}.{name} [m]", unit.result[name]))
     with open(path, "w", newline="") as stream:
         writer = csv.writer(stream)
         writer.writerow([name for name, _ in columns])
@@ -318,7 +321,9 @@ def _zoom_on_peak(axes, units, by_key, peak: Summary) -> None:
     )
 
 
-def write_report(scene: Scene, summaries: list[Summary], path: Path, seconds: float) -> Path:
+def write_report(
+    scene: Scene, summaries: list[Summary], path: Path, seconds: float, figure: str = "demo.png"
+) -> Path:
     """A short Markdown report: the table of peaks, residual vibration and times."""
     lines = [
         f"# {scene.description or scene.name}",
@@ -330,7 +335,7 @@ def write_report(scene: Scene, summaries: list[Summary], path: Path, seconds: fl
         f"{scene.modes.axial} axial (where the formulation has an axial field). Each "
         "formulation is an FMI 2.0 unit run by FMPy.",
         "",
-        "![tip deflection](demo.png)",
+        f"![tip deflection]({figure})",
         "",
         "| formulation | peak tip v [m] | at t [s] | residual amplitude [m] "
         "| build [s] | run [s] |",

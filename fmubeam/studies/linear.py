@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -138,8 +138,14 @@ def _bending(modes: list[Mode], name: str, branches: int) -> np.ndarray:
     return np.array(found + [math.nan] * (branches - len(found)))
 
 
-def campbell(scene: Scene, spins: Sequence[float], branches: int = 1) -> Campbell:
-    """The Campbell diagram of every formulation of ``scene`` over the spin rates ``spins``."""
+def campbell(
+    scene: Scene,
+    spins: Sequence[float],
+    branches: int = 1,
+    progress: Callable[[str], None] | None = None,
+) -> Campbell:
+    """The Campbell diagram of every formulation of ``scene`` over the spin rates ``spins``;
+    ``progress`` is called once per formulation and spin rate (a line or a bar)."""
     spins = np.asarray(spins, dtype=float)
     if spins.ndim != 1 or spins.size == 0 or not np.all(np.isfinite(spins)):
         raise ValueError("the spin rates must be a non-empty list of finite numbers")
@@ -154,6 +160,8 @@ def campbell(scene: Scene, spins: Sequence[float], branches: int = 1) -> Campbel
         parameters = _parameters(scene, linearization)
         table = {name: np.full((spins.size, branches), math.nan) for name in fields}
         for i, rate in enumerate(spins):
+            if progress is not None:
+                progress(f"{key} at {rate:g} rad/s")
             try:
                 modes = linearization.at(linearization.steady_spin(rate, parameters)).modes()
             except RuntimeError as problem:
@@ -197,7 +205,7 @@ def write_campbell_csv(diagram: Campbell, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["formulation", "field", "branch", "spin_rad_s", "frequency_rad_s"])
+        writer.writerow(["formulation", "field", "branch", "spin [rad/s]", "frequency [rad/s]"])
         for key, table in diagram.frequencies.items():
             for name, values in table.items():
                 for branch in range(values.shape[1]):

@@ -72,7 +72,6 @@ from fmubeam.studies.batch.plan import (
     sample_column,
 )
 from fmubeam.studies.batch.results import (
-    Progress,
     ResultsFile,
     SweepBusyError,
     _parse_value,
@@ -81,6 +80,7 @@ from fmubeam.studies.batch.results import (
     to_structured_array,
     write_parquet,
 )
+from fmubeam.studies.progress import Progress
 
 __all__ = [
     "FAILED",
@@ -190,10 +190,14 @@ def sweep(
         results = ResultsFile(output, columns, column_units(units, columns))
     finished: dict[str, Row] = {}
     if results is not None:
+        scan = Progress(len(results.rows), progress and len(results.rows) > 0,
+                        what="sweep: reading the finished runs", unit="row")  # fmt: skip
         for key, stored in results.rows.items():
+            scan.update()
             if retry_failed and stored["status"] != OK:
                 continue
             finished[key] = {c: _parse_value(stored[c], column_types[c]) for c in columns}
+        scan.done()
     todo = [run for run in runs if run.key not in finished]
     todo = list({run.key: run for run in todo}.values())  # identical runs once
     size = chunk_size or default_chunk_size(len(todo), workers)
@@ -205,14 +209,16 @@ def sweep(
     else:
         batches = _run_in_pool(chunks, settings, workers)
 
-    bar = Progress(len(todo), progress)
+    bar = Progress(len(todo), progress, what="sweep", unit="run")
+    failed = 0
     try:
         for rows in batches:
             for row in rows:
                 finished[row["key"]] = row
                 if results is not None:
                     results.append(row)
-            bar.update(rows)
+            failed += sum(row["status"] != OK for row in rows)
+            bar.update(len(rows), failed=failed)
             if on_rows is not None:
                 on_rows(rows)
         table = [{c: finished[run.key].get(c, math.nan) for c in columns} for run in runs]
@@ -222,7 +228,7 @@ def sweep(
         close = getattr(batches, "close", None)
         if close is not None:
             close()  # shuts the pool or the cluster down
-        bar.close()
+        bar.done()
         if results is not None:
             results.close()
     return table

@@ -8,8 +8,6 @@ import csv
 import io
 import math
 import os
-import sys
-import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -120,49 +118,6 @@ def _parse_value(text: str, kind: type) -> Any:
     if text == "":
         return math.nan
     return kind(float(text)) if kind is int else float(text)
-
-
-class Progress:
-    """A progress line on stderr: tqdm when installed, else a plain text line."""
-
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled, self.count, self.failed = total, enabled, 0, 0
-        self.started = self.last = time.perf_counter()
-        self._bar = None
-        if enabled:
-            try:
-                from tqdm import tqdm
-            except ImportError:
-                self._write()
-            else:
-                self._bar = tqdm(total=total, file=sys.stderr, unit="run", desc="sweep")
-
-    def update(self, rows: Sequence[Row]) -> None:
-        self.count += len(rows)
-        self.failed += sum(r["status"] != OK for r in rows)
-        if not self.enabled:
-            return
-        if self._bar is not None:
-            self._bar.update(len(rows))
-            self._bar.set_postfix(failed=self.failed, refresh=False)
-        elif time.perf_counter() - self.last > 0.2 or self.count == self.total:
-            self._write()
-
-    def _write(self) -> None:
-        self.last = time.perf_counter()
-        elapsed = self.last - self.started
-        left = ""
-        if self.count:
-            left = f"about {elapsed / self.count * (self.total - self.count):.0f} s left"
-        sys.stderr.write(f"\rsweep: {self.count}/{self.total} runs, {self.failed} failed, "
-                         f"{elapsed:.1f} s {left} ")  # fmt: skip
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-        elif self.enabled:
-            sys.stderr.write("\n")
 
 
 def to_structured_array(rows: Sequence[Row]) -> np.ndarray:

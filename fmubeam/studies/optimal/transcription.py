@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import time as wallclock
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -192,8 +193,10 @@ def solve_spinup(
     problem: SpinupProblem | None = None,
     transcription: Transcription | None = None,
     model: Model | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> SpinupResult:
-    """Solve the spin-up optimal-control problem.
+    """Solve the spin-up optimal-control problem; ``progress`` is called once per IPOPT
+    iteration (a progress bar).
 
     Raises :class:`OptimalControlError` at once when the torque bound cannot reach Ω_s in
     T even for a rigid system, and after IPOPT when it reports infeasibility or fails.
@@ -286,6 +289,8 @@ def solve_spinup(
             "mu_strategy": "adaptive",
         },
     )
+    if progress is not None:
+        opti.callback(lambda iteration: progress(f"IPOPT iteration {iteration}"))
     start = wallclock.perf_counter()
     try:
         solution = opti.solve()

@@ -98,11 +98,25 @@ def _with_stop_time(scene: Scene, stop_time: float) -> Scene:
     )
 
 
-def write_result_csv(result: np.ndarray, path: Path) -> Path:
-    """One column per field of a run's result (time first), one row per output time."""
-    names = result.dtype.names
+def write_result_csv(
+    result: np.ndarray, path: Path, model: Model | None = None, all_outputs: bool = False
+) -> Path:
+    """One row per output time: time, then the outputs of ``model`` (those its scene
+    asked for), or every recorded variable (states too) with ``all_outputs`` or without
+    a model; each header names its unit, ``tip.v [m]``."""
+    from fmubeam.studies.batch.plan import column_label
+
+    names = list(result.dtype.names)
+    units = {"time": "s"}
+    if model is not None:
+        variables = model.states + model.inputs + model.parameters + model.outputs
+        units.update({v.name: v.unit for v in variables if v.unit})
+        if not all_outputs:
+            kept = set(model.output_names)
+            names = [name for name in names if name == "time" or name in kept]
+    header = ",".join(column_label(name, units) for name in names)
     columns = np.column_stack([result[name] for name in names])
-    np.savetxt(path, columns, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    np.savetxt(path, columns, delimiter=",", header=header, comments="", fmt="%.10g")
     return path
 
 
