@@ -81,6 +81,26 @@ def test_sweep_options_that_do_nothing_with_a_scene_exit_2(
 
 
 @pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["build", "kane_spinup", "--case", "kane1987_Omega4"], "--case kane1987_Omega4 chooses"),
+        (["linearize", "kane_spinup", "--branches", "2"], "--branches chooses the curves"),
+        (["linearize", "kane_spinup", "--campbell", "0:2:1", "--modes", "3"], "--modes (an"),
+        (["optimize", "kane_free_hub", "--residual-bound", "1"], "--residual-bound bounds"),
+        (["optimize", "kane_free_hub", "--replay-on", "likins", "--no-replay"], "not both"),
+    ],
+    ids=["build --case", "linearize --branches", "campbell --modes", "optimize bound",
+         "optimize replay"],
+)  # fmt: skip
+def test_options_that_do_nothing_here_exit_2_with_the_reason(
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    output = tmp_path / "out"
+    assert fmubeam(["-q", *argv, "-o", str(output)]) == EXIT_USAGE
+    assert message in capsys.readouterr().err and not output.exists()
+
+
+@pytest.mark.parametrize(
     ("grid", "message"),
     [
         ("spinup.T_s=5,-1", "value -1 for spinup.T_s is outside its declared range (0, inf]"),

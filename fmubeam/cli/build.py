@@ -8,6 +8,7 @@ from fmubeam.cli.registry import (
     EXIT_OK,
     EXIT_USAGE,
     Progress,
+    UsageError,
     command,
     default_output,
     error,
@@ -76,6 +77,11 @@ def run(args: argparse.Namespace) -> int:
     from fmubeam.studies.recommend import within_budget
     from fmubeam.studies.scenes import build_scene_units
 
+    if args.case is not None and args.error_budget is None:
+        raise UsageError(
+            f"--case {args.case} chooses the measurements of --error-budget: give "
+            "--error-budget METRES, or drop --case"
+        )
     scene = load(args)
     output = output_folder(args.output or default_output(scene.name))
     if args.error_budget is not None:

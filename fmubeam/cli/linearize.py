@@ -99,14 +99,14 @@ def arguments(parser: argparse.ArgumentParser) -> None:
         "values)",
     )
     parser.add_argument(
-        "--time", type=float, default=0.0, help="time of that operating point (default 0)"
+        "--time", type=float, default=None, help="time of that operating point (default 0)"
     )
     parser.add_argument(
         "--modes",
         type=positive_integer("--modes"),
-        default=8,
+        default=None,
         metavar="N",
-        help="how many of the lowest modes to print (a whole number >= 1)",
+        help="how many of the lowest modes to print (a whole number >= 1; default 8)",
     )
     parser.add_argument(
         "--campbell",
@@ -118,7 +118,7 @@ def arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--branches",
         type=positive_integer("--branches"),
-        default=1,
+        default=None,
         metavar="N",
         help="with --campbell: the N lowest bending modes in each direction (default 1)",
     )
@@ -151,7 +151,17 @@ def run(args: argparse.Namespace) -> int:
         error("linearize", f"--format {args.format} applies to the Campbell diagram only: "
               "give --campbell SPINS, or drop --format")  # fmt: skip
         return EXIT_USAGE
-    if not math.isfinite(args.time):
+    unused = [option for option, value in (("--time", args.time), ("--modes", args.modes))
+              if value is not None] if args.campbell is not None else []  # fmt: skip
+    if unused:
+        error("linearize", f"--campbell draws frequencies against the spin: {', '.join(unused)} "
+              "(an operating point, the printed modes) would do nothing; drop it")  # fmt: skip
+        return EXIT_USAGE
+    if args.branches is not None and args.campbell is None:
+        error("linearize", "--branches chooses the curves of the Campbell diagram: give "
+              "--campbell SPINS, or drop --branches")  # fmt: skip
+        return EXIT_USAGE
+    if args.time is not None and not math.isfinite(args.time):
         error("linearize", f"--time {args.time} is not a finite number")
         return EXIT_USAGE
     scene = load(args)
@@ -160,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
         points = len(scene.formulations) * len(args.campbell)
         progress = Progress(points, enabled=not quiet(args), what="campbell", unit="point")
         try:
-            diagram = campbell(scene, args.campbell, branches=args.branches, progress=progress)
+            diagram = campbell(scene, args.campbell, branches=args.branches or 1, progress=progress)
         except (RuntimeError, ValueError) as problem:
             progress.done()
             error("linearize", problem)
@@ -179,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
             spin=args.spin,
             states=dict(args.state) if args.state else None if not given else {},
             inputs=dict(args.input) if args.input else None if not given else {},
-            time=args.time,
+            time=args.time or 0.0,
         )
     except KeyError as problem:
         progress.done()
@@ -196,7 +206,7 @@ def run(args: argparse.Namespace) -> int:
             f"the given point at t = {point.time:g} s")  # fmt: skip
         print(f"{linear.name}: {len(linear.states)} states, {len(linear.inputs)} inputs, "
               f"{len(linear.outputs)} outputs; {where}")  # fmt: skip
-        print(mode_table(linear, args.modes))
+        print(mode_table(linear, args.modes or 8))
     for path in write_linear_models(models, output):
         print(path)
     return EXIT_OK

@@ -167,6 +167,13 @@ def run(args: argparse.Namespace) -> int:
     from fmubeam.studies.scenes import SceneError
 
     try:
+        if args.residual_bound is not None and not args.minimum_time:
+            raise ValueError(
+                "--residual-bound bounds the residual energy of a minimum-time spin-up: give "
+                "--minimum-time, or drop --residual-bound"
+            )
+        if args.replay_on and args.no_replay:
+            raise ValueError("--replay-on asks for a replay that --no-replay skips: not both")
         problem, scene_problem = problem_from_arguments(args)
         transcription = Transcription(
             method=args.method,
