@@ -147,3 +147,22 @@ def test_fmi3_and_fmi2_builds_into_one_folder_keep_both_units(cache: Path, tmp_p
         for path in tmp_path.glob("*.fmu")
     }
     assert versions == {"small_kane.fmu": "2.0", "small_kane_fmi3.fmu": "3.0"}
+
+
+def test_validation_with_a_failed_run_exits_3_and_lists_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The study's own runs are minutes long: its result is replaced by one with a failed
+    run (as the full study has, docs/validation.md) to check what the command does."""
+    from types import SimpleNamespace
+
+    import fmubeam.studies.validation as validation
+
+    failure = "kane_6 hanagud_sarkar: Radau5: more than solver.max_steps steps"
+    monkeypatch.setattr(validation, "run_study", lambda settings, **_: SimpleNamespace(
+        failures=[failure]))  # fmt: skip
+    monkeypatch.setattr(validation, "write_report", lambda study, output, command: output)
+    argv = ["-q", "validate-formulations", "--quick", "-o", str(tmp_path)]
+    assert fmubeam(argv) == EXIT_RUNS_FAILED
+    err = capsys.readouterr().err
+    assert "1 run(s) failed" in err and failure in err

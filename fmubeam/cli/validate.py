@@ -4,12 +4,15 @@ exact reference, written as validation.md with its figures."""
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import replace
 
 from fmubeam.cli.registry import (
     EXIT_OK,
+    EXIT_RUNS_FAILED,
     command,
     default_output,
+    error,
     output_folder,
     positive_integer,
     quiet,
@@ -57,4 +60,10 @@ def run(args: argparse.Namespace) -> int:
     command_line = "fmubeam validate-formulations -o " + str(args.output)
     command_line += " --quick" if args.quick else ""
     print(write_report(study, args.output, command=command_line))
+    if study.failures:
+        error("validate-formulations", f"{len(study.failures)} run(s) failed (listed under "
+              "'Failed runs' in the report):")  # fmt: skip
+        for failure in study.failures:
+            print(f"  {failure}", file=sys.stderr)
+        return EXIT_RUNS_FAILED
     return EXIT_OK
