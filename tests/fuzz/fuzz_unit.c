@@ -15,7 +15,8 @@
  *   1  state patches: the rest is a list of patches, each 5 bytes (a 4-byte offset and one
  *      byte XORed there), applied to a valid serialized state of the unit (Radau IIA after
  *      three steps, so its LU factors, pivots and dense output are set); the result is
- *      deserialized and, if accepted, set and stepped once.
+ *      deserialized and, if accepted, set and stepped once (at most FUZZ_MAX_STEPS solver
+ *      steps).
  *   2  special numbers: the rest is a list of 3-byte patches (a 2-byte index of an 8-byte
  *      slot, one byte choosing NaN, +-inf, +-0, 5e-324, 1e308, -1, 2^31 ...) written over
  *      the valid state; then as 1.
@@ -48,6 +49,13 @@ static void fuzz_abort(const char *what) {
     abort();
 }
 
+/* A restored state may carry any solver settings in range, e.g. rtol = 1e-300 with Radau
+ * IIA, which make one step run to solver.max_steps (100 000 by default) solver steps:
+ * bounded, but seconds under the sanitizers. The step after a restore is there to run the
+ * restored solver memory, so its work is capped at 200 solver steps here. */
+#define FUZZ_MAX_STEPS 200
+static void bound_step_work(void *unit);
+
 #if FUZZ_FMI_VERSION == 3
 typedef fmi3Instance Unit;
 
@@ -66,8 +74,8 @@ static int initialize(Unit unit) {
            fmi3ExitInitializationMode(unit) == fmi3OK;
 }
 
-static int set_method(Unit unit, unsigned int vr, int method) {
-    const fmi3Int32 value = method;
+static int set_int(Unit unit, unsigned int vr, int whole) {
+    const fmi3Int32 value = whole;
     return fmi3SetInt32(unit, &vr, 1, &value, 1) == fmi3OK;
 }
 
@@ -99,6 +107,7 @@ static void restore_and_step(Unit unit, const unsigned char *bytes, size_t size)
     fmi3FMUState state = NULL;
     if (fmi3DeserializeFMUState(unit, bytes, size, &state) != fmi3OK) return;
     if (fmi3SetFMUState(unit, state) == fmi3OK) {
+        bound_step_work(unit);
         step(unit, 0.01);
         read_reals(unit);
     }
@@ -127,8 +136,8 @@ static int initialize(Unit unit) {
            fmi2ExitInitializationMode(unit) == fmi2OK;
 }
 
-static int set_method(Unit unit, unsigned int vr, int method) {
-    const fmi2Integer value = method;
+static int set_int(Unit unit, unsigned int vr, int whole) {
+    const fmi2Integer value = whole;
     return fmi2SetInteger(unit, &vr, 1, &value) == fmi2OK;
 }
 
@@ -157,6 +166,7 @@ static void restore_and_step(Unit unit, const unsigned char *bytes, size_t size)
     fmi2FMUstate state = NULL;
     if (fmi2DeSerializeFMUstate(unit, (const fmi2Byte *)bytes, size, &state) != fmi2OK) return;
     if (fmi2SetFMUstate(unit, state) == fmi2OK) {
+        bound_step_work(unit);
         step(unit, 0.01);
         read_reals(unit);
     }
@@ -166,13 +176,21 @@ static void restore_and_step(Unit unit, const unsigned char *bytes, size_t size)
 static void free_unit(Unit unit) { fmi2FreeInstance(unit); }
 #endif
 
+static void bound_step_work(void *unit) {
+    unsigned int vr;
+    int integer;
+    if (settable_variable("solver.max_steps", &vr, &integer)) {
+        set_int((Unit)unit, vr, FUZZ_MAX_STEPS);
+    }
+}
+
 /* A valid serialized state: Radau IIA after three steps of a started unit. */
 static void make_valid_state(void) {
     unsigned int vr;
     int integer;
     Unit unit = instantiate(NULL);
     if (!unit) fuzz_abort("the unit does not instantiate");
-    if (!settable_variable("solver.method", &vr, &integer) || !set_method(unit, vr, 2)) {
+    if (!settable_variable("solver.method", &vr, &integer) || !set_int(unit, vr, 2)) {
         fuzz_abort("cannot choose Radau IIA");
     }
     if (!initialize(unit)) fuzz_abort("the unit does not initialize");
