@@ -10,6 +10,7 @@ from dataclasses import replace
 from fmubeam.cli.registry import (
     EXIT_OK,
     EXIT_RUNS_FAILED,
+    Progress,
     command,
     default_output,
     error,
@@ -55,8 +56,11 @@ def run(args: argparse.Namespace) -> int:
     settings = StudySettings.quick() if args.quick else StudySettings()
     settings = replace(settings, workers=args.workers, cache_dir=args.cache_dir)
     output_folder(args.output)
-    silent = {"progress": lambda message: None} if quiet(args) else {}
-    study = run_study(settings, **silent)
+    progress = Progress(enabled=not quiet(args), what="validate-formulations")
+    try:
+        study = run_study(settings, progress=progress)
+    finally:
+        progress.done()
     command_line = "fmubeam validate-formulations -o " + str(args.output)
     command_line += " --quick" if args.quick else ""
     print(write_report(study, args.output, command=command_line))
