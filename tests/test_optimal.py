@@ -173,8 +173,9 @@ def test_command_writes_torque_and_summary(capsys, tmp_path):
     )  # fmt: skip
     assert status == 0
     table = np.genfromtxt(tmp_path / "torque.csv", delimiter=",", names=True)
-    assert table["time"][-1] == pytest.approx(5.0)
-    assert table["hubtorque"][0] == pytest.approx(0.0, abs=1e-6)
+    assert table.dtype.names == ("time_s", "hubtorque_Nm", "hubomega_rads", "tipv_m")  # units
+    assert table["time_s"][-1] == pytest.approx(5.0)
+    assert table["hubtorque_Nm"][0] == pytest.approx(0.0, abs=1e-6)
     assert (tmp_path / "summary.json").exists()
     assert "Solve_Succeeded" in capsys.readouterr().out
 

@@ -295,11 +295,12 @@ class SpinupResult:
         return signal
 
     def write_csv(self, path: str | os.PathLike) -> Path:
-        """The torque table (time, hub.torque), linear between rows, with the prediction."""
+        """The torque table (time, hub.torque), linear between rows, with the prediction;
+        each header names its unit."""
         path = Path(path)
         with path.open("w", newline="") as stream:
             writer = csv.writer(stream)
-            writer.writerow(["time", "hub.torque", "hub.omega", "tip.v"])
+            writer.writerow(["time [s]", "hub.torque [N.m]", "hub.omega [rad/s]", "tip.v [m]"])
             for row in zip(self.mesh, self.torque, self.hub_rate, self.tip_deflection, strict=True):
                 writer.writerow([f"{value:.12g}" for value in row])
         return path
