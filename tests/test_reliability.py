@@ -429,8 +429,9 @@ def test_integer_variables_refuse_non_integers_in_a_sweep(
         "--stop-time", "0.1", "--workers", "1", "--plot", "none", "--no-progress",
         "-o", str(tmp_path / "out"),
     ])  # fmt: skip
-    assert status == 1
-    assert "is an Integer variable: 0.9 is not an integer" in capsys.readouterr().err
+    # the command checks the swept values against the settings' ranges before building
+    assert status == 2 and not (tmp_path / "out").exists()
+    assert "solver.method must be an integer" in capsys.readouterr().err
 
 
 # -- builds: too large to start, interrupted, terminated ---------------------------------
