@@ -22,10 +22,12 @@ from pathlib import Path
 from fmubeam.cli.registry import (
     EXIT_FAILURE,
     EXIT_OK,
+    EXIT_RUNS_FAILED,
     EXIT_USAGE,
     command,
     default_output,
     error,
+    output_folder,
     positive_number,
     quiet,
 )
@@ -150,7 +152,7 @@ def _run_study(args: argparse.Namespace, say) -> int:
     for label, run in outcome.runs.items():
         if run.failure:
             error("cosim", f"{args.system}: the {label} run failed: {run.failure}")
-    return EXIT_FAILURE if outcome.failed else EXIT_OK
+    return EXIT_RUNS_FAILED if outcome.failed else EXIT_OK
 
 
 @command(
@@ -175,25 +177,24 @@ def run(args: argparse.Namespace) -> int:
     from fmubeam.studies.spacecraft.systems import BUILT_IN_SYSTEMS, built_in_system
 
     say = _say(args)
-    output = Path(args.output)
+    if str(args.system) not in (*_studies(), *BUILT_IN_SYSTEMS) and not Path(args.system).is_file():
+        error("cosim", f"no such file or built-in system: {args.system}")
+        return EXIT_USAGE
+    output = output_folder(args.output)
+    output.mkdir(parents=True, exist_ok=True)
     if str(args.system) in _studies():
         return _run_study(args, say)
     if str(args.system) in BUILT_IN_SYSTEMS:
-        output.mkdir(parents=True, exist_ok=True)
         say(f"{args.system}: building the units (cached ones are reused)")
         system = built_in_system(args.system)
         ssp_path = write_ssp(system, output / f"{system.name}.ssp")
         print(f"wrote {ssp_path}")
-    elif Path(args.system).is_file():
-        output.mkdir(parents=True, exist_ok=True)
+    else:
         try:
             system = read_ssp(args.system, output / "units")
         except SSPError as failure:
             error("cosim", failure)
             return EXIT_USAGE
-    else:
-        error("cosim", f"no such file or built-in system: {args.system}")
-        return EXIT_USAGE
 
     def report(now: float, end: float) -> None:
         if round(100 * now / end) % 10 == 0:

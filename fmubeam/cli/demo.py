@@ -9,12 +9,15 @@ from fmubeam.cli.registry import (
     Progress,
     command,
     default_output,
+    figure_format_argument,
+    output_folder,
     quiet,
     stop_time_argument,
 )
 
 
 def arguments(parser: argparse.ArgumentParser) -> None:
+    figure_format_argument(parser)
     parser.add_argument(
         "-o",
         "--output",
@@ -44,13 +47,15 @@ def run(args: argparse.Namespace) -> int:
 
     scene_path = args.scene or DEFAULT_SCENE
     count = len(args.formulations or load_scene(scene_path).formulations)
+    output = output_folder(args.output)
     progress = Progress(2 * count + 1, enabled=not quiet(args))
     result = run_demo(
-        args.output,
+        output,
         formulation_keys=args.formulations,
         stop_time=args.stop_time,
         scene_path=scene_path,
         progress=progress,
+        figure_format=args.format,
     )
     progress.done()
     for s in result.summaries:

@@ -18,14 +18,16 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 from fmubeam.cli.registry import (
     EXIT_FAILURE,
     EXIT_OK,
     EXIT_USAGE,
+    Progress,
     command,
     default_output,
+    figure_format_argument,
+    output_folder,
     positive_integer,
     positive_number,
     quiet,
@@ -38,6 +40,7 @@ DESIGN_MODES = 3  # in-plane modes a design has by default: what 120 intervals r
 def arguments(parser: argparse.ArgumentParser) -> None:
     """The arguments of ``optimize`` (cheap: nothing numerical is imported here)."""
     parser.add_argument("scene", help="scene file, or the name of a shipped scene")
+    figure_format_argument(parser)
     seconds, rate, torque = positive_number("T"), positive_number("the rate"), positive_number
     parser.add_argument("--T", type=seconds, help="spin-up time, s (default: the scene's T_s)")
     parser.add_argument("--omega-s", type=rate, help="final spin rate, rad/s (scene's Omega_s)")
@@ -163,8 +166,14 @@ def run(args: argparse.Namespace) -> int:
     )
     from fmubeam.studies.scenes import SceneError
 
-    output = Path(args.output)
     try:
+        if args.residual_bound is not None and not args.minimum_time:
+            raise ValueError(
+                "--residual-bound bounds the residual energy of a minimum-time spin-up: give "
+                "--minimum-time, or drop --residual-bound"
+            )
+        if args.replay_on and args.no_replay:
+            raise ValueError("--replay-on asks for a replay that --no-replay skips: not both")
         problem, scene_problem = problem_from_arguments(args)
         transcription = Transcription(
             method=args.method,
@@ -175,7 +184,14 @@ def run(args: argparse.Namespace) -> int:
         )
         if args.replay_on:
             formulations.get(args.replay_on)  # a ValueError naming the keys
-        result = solve_spinup(problem, transcription)
+        output = output_folder(args.output)
+        iterations = Progress(
+            transcription.max_iter, enabled=not quiet(args), what="optimize", unit="iteration"
+        )
+        try:
+            result = solve_spinup(problem, transcription, progress=iterations)
+        finally:
+            iterations.done()
     except (OptimalControlError, SceneError, ValueError) as error:
         report_error("optimize", error)
         return EXIT_USAGE
@@ -218,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
     failures = []
     for evaluation, suffix in checked + informative:
         comparison = compare_profiles(result, on=evaluation)
-        plot_comparison(comparison, output / f"comparison{suffix}.png")
+        plot_comparison(comparison, output / f"comparison{suffix}.{args.format}")
         modes = evaluation or problem
         label = (f"{comparison.formulation} unit ({modes.inplane_modes} in-plane, "
                  f"{modes.axial_modes} axial modes)")  # fmt: skip
@@ -243,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
             },
         }
     (output / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(f"\nwritten: {output}/torque.csv, summary.json, comparison*.png")
+    print(f"\nwritten: {output}/torque.csv, summary.json, comparison*.{args.format}")
     if failures:
         report_error(
             "optimize",

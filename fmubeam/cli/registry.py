@@ -5,8 +5,11 @@ declares its options (each with a help text) and a function ``run(args) -> exit 
 registered with :func:`command`. Numerical work is imported inside ``run``, and
 ``fmubeam.cli.main`` declares the options of the command it runs only, so that ``fmubeam
 --help`` and a command's ``--help`` start without loading numpy, CasADi or FMPy. Exit
-codes: :data:`EXIT_OK`, :data:`EXIT_FAILURE` (the work failed: compiler, solver, files),
-:data:`EXIT_USAGE` (bad usage or bad input).
+codes: :data:`EXIT_OK` (everything asked for was done), :data:`EXIT_FAILURE` (the work
+failed: compiler, solver, files), :data:`EXIT_USAGE` (bad usage or bad input, found before
+any work), :data:`EXIT_RUNS_FAILED` (the command finished, but some of its runs failed:
+their count and names on stderr, their rows marked in the results), :data:`EXIT_INTERRUPTED`
+(Ctrl-C) and :data:`EXIT_TERMINATED` (SIGTERM).
 """
 
 from __future__ import annotations
@@ -14,14 +17,21 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from fmubeam.studies.progress import Progress as Display
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
+EXIT_RUNS_FAILED = 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report it
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 Arguments = Callable[[argparse.ArgumentParser], None]
 Run = Callable[[argparse.Namespace], int]
@@ -54,43 +64,57 @@ def command(name: str, help: str, arguments: Arguments, description: str | None 
     return register
 
 
+class UsageError(ValueError):
+    """Bad usage a command finds before any work (an output folder it cannot write, an
+    option that does nothing here): ``fmubeam.cli.main`` prints it and exits 2."""
+
+
+def output_folder(path: str | Path) -> Path:
+    """The output folder, checked to be writable before any work: a file is made and
+    removed in it, or in its nearest existing parent when it does not exist yet (it is
+    not created here, so a command refused later leaves nothing). A folder that cannot be
+    written stops the command with a UsageError (exit 2) before any unit is built rather
+    than after the work."""
+    folder = Path(path)
+    existing = folder.absolute()
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    try:
+        if not existing.is_dir():
+            raise NotADirectoryError(20, "not a folder")
+        with tempfile.TemporaryFile(dir=existing, prefix=".fmubeam-probe-"):
+            pass
+    except OSError as problem:
+        reason = problem.strerror or str(problem)
+        raise UsageError(
+            f"the output folder {folder} cannot be written ({reason}); give -o a folder "
+            "you can write"
+        ) from None
+    return folder
+
+
+def table(rows: list[tuple[str, ...]], header: tuple[str, ...]) -> str:
+    """Rows of text as an aligned plain-text table under ``header`` (for people; the
+    commands write CSV files for programs)."""
+    widths = [max(len(str(row[i])) for row in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(str(cell).ljust(width) for cell, width in zip(row, widths, strict=True))
+             for row in [header, tuple("-" * w for w in widths), *rows]]  # fmt: skip
+    return "\n".join("  " + line.rstrip() for line in lines)
+
+
+def Progress(
+    total: int | None = None, enabled: bool = True, what: str = "", unit: str = "step"
+) -> Display:
+    """The progress display of long work (a tqdm bar on a terminal, plain lines in a
+    log), imported only when a command runs so that ``--help`` loads nothing."""
+    from fmubeam.studies.progress import Progress as Display
+
+    return Display(total, enabled, what, unit)
+
+
 def error(command_name: str, message: object) -> None:
     """Print ``fmubeam <command>: <message>`` on stderr."""
     print(f"fmubeam {command_name}: {message}", file=sys.stderr)
-
-
-class Progress:
-    """A one-line progress display on stderr: ``[3/9 12.4 s] building kane_spinup_kane``.
-
-    On a terminal the line is rewritten in place; otherwise each step is one line.
-    """
-
-    def __init__(self, total: int | None = None, enabled: bool = True) -> None:
-        self.total = total
-        self.enabled = enabled
-        self.count = 0
-        self.started = time.perf_counter()
-        self.terminal = sys.stderr.isatty()
-        self.width = 0
-
-    def __call__(self, message: str) -> None:
-        if not self.enabled:
-            return
-        self.count += 1
-        elapsed = time.perf_counter() - self.started
-        step = f"{self.count}/{self.total}" if self.total else f"{self.count}"
-        line = f"[{step} {elapsed:5.1f} s] {message}"
-        if self.terminal:
-            sys.stderr.write("\r" + line.ljust(self.width))
-            self.width = len(line)
-        else:
-            sys.stderr.write(line + "\n")
-        sys.stderr.flush()
-
-    def done(self) -> None:
-        if self.enabled and self.terminal and self.width:
-            sys.stderr.write("\r" + " " * self.width + "\r")
-            sys.stderr.flush()
 
 
 # -- arguments several commands take ------------------------------------------------------
@@ -157,6 +181,18 @@ def stop_time_argument(parser: argparse.ArgumentParser) -> None:
         type=positive_number("stop time"),
         metavar="SECONDS",
         help="simulate this long instead (a number > 0)",
+    )
+
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def figure_format_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--format",
+        choices=FIGURE_FORMATS,
+        default="png",
+        help="file format of the figures: png (the default), svg or pdf",
     )
 
 

@@ -9,15 +9,20 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
 from fmubeam.cli.registry import (
     EXIT_OK,
+    EXIT_RUNS_FAILED,
     EXIT_USAGE,
+    UsageError,
     command,
     default_output,
     error,
+    figure_format_argument,
+    output_folder,
     positive_integer,
     positive_number,
     quiet,
@@ -52,10 +57,11 @@ def arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grid", action="append", type=parse_assignment, default=[],
                         metavar="NAME=VALUES", help="swept values: start:stop:step, a,b,c or "
                         "one value; 'formulation=kane,vigneron' sweeps formulations")  # fmt: skip
-    parser.add_argument("--formulation", default="kane", help="without a scene: formulation "
-                        "key(s), comma separated (default kane)")  # fmt: skip
-    parser.add_argument("--beam", default="kane1987", help="without a scene: beam preset "
-                        "(default kane1987)")  # fmt: skip
+    parser.add_argument("--formulation", default=None, help="without a scene: formulation "
+                        "key(s), comma separated (default kane); with a scene, use --grid "
+                        "formulation=KEYS")  # fmt: skip
+    parser.add_argument("--beam", default=None, help="without a scene: beam preset "
+                        "(default kane1987); a scene has its own beam")  # fmt: skip
     parser.add_argument("--modes", type=positive_integer("modes"), default=None,
                         help="in-plane bending modes (overrides the scene's)")  # fmt: skip
     parser.add_argument("--stop-time", type=positive_number("the stop time"), default=None,
@@ -82,6 +88,7 @@ def arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder (default: out/sweep)")  # fmt: skip
     parser.add_argument("--plot", default="peak_tip_v", help="summary column to plot against "
                         "the first swept parameter, or 'none' (default peak_tip_v)")  # fmt: skip
+    figure_format_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
 
 
@@ -98,10 +105,19 @@ def models_of(args: argparse.Namespace, formulations: list[str]) -> dict[str, An
         from fmubeam.model.modes import Modes
 
         modes = Modes(inplane=args.modes) if args.modes else None
-        keys = formulations or args.formulation.split(",")
-        models = unit_models(keys, beam=args.beam, modes=modes)
+        keys = formulations or (args.formulation or "kane").split(",")
+        models = unit_models(keys, beam=args.beam or "kane1987", modes=modes)
         return {"models": models, "scene": None, "unit_values": {}, "stop_time": None,
                 "output_interval": None}  # fmt: skip
+    for option, value, instead in (
+        ("--formulation", args.formulation, "--grid formulation=KEYS"),
+        ("--beam", args.beam, "the scene's [beam] table"),
+    ):
+        if value is not None:
+            raise UsageError(
+                f"{option} {value} describes the unit when no scene is given; with the scene "
+                f"{args.scene}, use {instead}"
+            )
     scene = load_scene(args.scene)
     if scene.inputs:
         raise SceneError(
@@ -167,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
         bounds = {name: float(value) for name, value in args.bound}
         samples = {name: [float(v) for v in parse_values(value)] for name, value in args.at}
         found = models_of(args, formulations)
-        check_names(found["models"], settable=list(grid), recorded=[*bounds, *samples])
+        check_names(found["models"], settable=grid, recorded=[*bounds, *samples])
         plottable = [*SUMMARY_NAMES, *(sample_column(n, t) for n, ts in samples.items()
                                        for t in ts)]  # fmt: skip
         if args.plot not in (*plottable, "none"):
@@ -178,8 +194,8 @@ def run(args: argparse.Namespace) -> int:
     except (SceneError, ValueError) as problem:
         error("sweep", problem)
         return EXIT_USAGE
+    folder = output_folder(args.output)
     units = build(found)
-    folder = Path(args.output)
     folder.mkdir(parents=True, exist_ok=True)
     rows = sweep(
         units, grid, unit_values=found["unit_values"],
@@ -190,10 +206,27 @@ def run(args: argparse.Namespace) -> int:
         chunk_size=args.chunk_size, output=folder / "sweep.csv",
         retry_failed=args.retry_failed, progress=not (args.no_progress or quiet(args)),
     )  # fmt: skip
-    failed = sum(r["status"] != OK for r in rows)
-    print(f"{len(rows)} runs, {failed} failed: {folder / 'sweep.csv'}")
+    failed = [row for row in rows if row["status"] != OK]
+    print(f"{len(rows)} runs, {len(failed)} failed: {folder / 'sweep.csv'}")
     if args.plot != "none" and grid and rows:
-        path = plot_sweep(rows, x=next(iter(grid)), y=args.plot, path=folder / "sweep.png",
+        figure = folder / f"sweep.{args.format}"
+        path = plot_sweep(rows, x=next(iter(grid)), y=args.plot, path=figure,
                           units=column_units(units, list(rows[0])))  # fmt: skip
         print(f"plot: {path}")
+    if failed:
+        report_failed(failed, list(grid), folder / "sweep.csv")
+        return EXIT_RUNS_FAILED
     return EXIT_OK
+
+
+def report_failed(
+    failed: list[dict[str, Any]], swept: list[str], table: Path, shown: int = 20
+) -> None:
+    """Name the failed runs on stderr (unit, swept values, reason), the first ``shown``."""
+    error("sweep", f"{len(failed)} run(s) failed (status 'failed' in {table}):")
+    for row in failed[:shown]:
+        values = ", ".join(f"{name} = {row[name]:g}" for name in swept if name in row)
+        where = f"{row['unit']}" + (f" at {values}" if values else "")
+        print(f"  {where}: {row['message']}", file=sys.stderr)
+    if len(failed) > shown:
+        print(f"  ... and {len(failed) - shown} more", file=sys.stderr)

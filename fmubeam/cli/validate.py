@@ -4,9 +4,20 @@ exact reference, written as validation.md with its figures."""
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import replace
 
-from fmubeam.cli.registry import EXIT_OK, command, default_output, positive_integer, quiet
+from fmubeam.cli.registry import (
+    EXIT_OK,
+    EXIT_RUNS_FAILED,
+    Progress,
+    command,
+    default_output,
+    error,
+    output_folder,
+    positive_integer,
+    quiet,
+)
 
 
 def arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,9 +55,19 @@ def run(args: argparse.Namespace) -> int:
 
     settings = StudySettings.quick() if args.quick else StudySettings()
     settings = replace(settings, workers=args.workers, cache_dir=args.cache_dir)
-    silent = {"progress": lambda message: None} if quiet(args) else {}
-    study = run_study(settings, **silent)
+    output_folder(args.output)
+    progress = Progress(enabled=not quiet(args), what="validate-formulations")
+    try:
+        study = run_study(settings, progress=progress)
+    finally:
+        progress.done()
     command_line = "fmubeam validate-formulations -o " + str(args.output)
     command_line += " --quick" if args.quick else ""
     print(write_report(study, args.output, command=command_line))
+    if study.failures:
+        error("validate-formulations", f"{len(study.failures)} run(s) failed (listed under "
+              "'Failed runs' in the report):")  # fmt: skip
+        for failure in study.failures:
+            print(f"  {failure}", file=sys.stderr)
+        return EXIT_RUNS_FAILED
     return EXIT_OK

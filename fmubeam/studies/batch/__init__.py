@@ -72,7 +72,6 @@ from fmubeam.studies.batch.plan import (
     sample_column,
 )
 from fmubeam.studies.batch.results import (
-    Progress,
     ResultsFile,
     SweepBusyError,
     _parse_value,
@@ -81,6 +80,7 @@ from fmubeam.studies.batch.results import (
     to_structured_array,
     write_parquet,
 )
+from fmubeam.studies.progress import Progress
 
 __all__ = [
     "FAILED",
@@ -190,10 +190,14 @@ def sweep(
         results = ResultsFile(output, columns, column_units(units, columns))
     finished: dict[str, Row] = {}
     if results is not None:
+        scan = Progress(len(results.rows), progress and len(results.rows) > 0,
+                        what="sweep: reading the finished runs", unit="row")  # fmt: skip
         for key, stored in results.rows.items():
+            scan.update()
             if retry_failed and stored["status"] != OK:
                 continue
             finished[key] = {c: _parse_value(stored[c], column_types[c]) for c in columns}
+        scan.done()
     todo = [run for run in runs if run.key not in finished]
     todo = list({run.key: run for run in todo}.values())  # identical runs once
     size = chunk_size or default_chunk_size(len(todo), workers)
@@ -205,14 +209,16 @@ def sweep(
     else:
         batches = _run_in_pool(chunks, settings, workers)
 
-    bar = Progress(len(todo), progress)
+    bar = Progress(len(todo), progress, what="sweep", unit="run")
+    failed = 0
     try:
         for rows in batches:
             for row in rows:
                 finished[row["key"]] = row
                 if results is not None:
                     results.append(row)
-            bar.update(rows)
+            failed += sum(row["status"] != OK for row in rows)
+            bar.update(len(rows), failed=failed)
             if on_rows is not None:
                 on_rows(rows)
         table = [{c: finished[run.key].get(c, math.nan) for c in columns} for run in runs]
@@ -222,7 +228,7 @@ def sweep(
         close = getattr(batches, "close", None)
         if close is not None:
             close()  # shuts the pool or the cluster down
-        bar.close()
+        bar.done()
         if results is not None:
             results.close()
     return table
@@ -249,14 +255,18 @@ def unit_models(
 
 
 def check_names(
-    models: Mapping[str, Any], settable: Sequence[str] = (), recorded: Sequence[str] = ()
+    models: Mapping[str, Any],
+    settable: Sequence[str] | Mapping[str, Sequence[float]] = (),
+    recorded: Sequence[str] = (),
 ) -> None:
     """Every swept name is a settable variable (state, input, parameter, ``solver.*``) and
     every bounded or sampled name a recorded one (output or state) of every model; a
-    ValueError names the unit, the name, the closest allowed names and all of them."""
+    ValueError names the unit, the name, the closest allowed names and all of them. When
+    ``settable`` maps the names to their swept values, each value must lie in the
+    variable's declared range (a ValueError names the unit, the value and the range)."""
     import difflib
 
-    from fmubeam.fmu.solver import SOLVER_PARAMETER_NAMES
+    from fmubeam.fmu.solver import BY_NAME, SOLVER_PARAMETER_NAMES
 
     for label, model in models.items():
         states = list(model.state_names)
@@ -275,6 +285,17 @@ def check_names(
                     f"unit {label!r} has no {what} variable {name!r}{hint}; {what}: "
                     f"{', '.join(allowed[what])}"
                 )
+        if not isinstance(settable, Mapping):
+            continue
+        declared = {v.name: v for v in model.states + model.inputs + model.parameters}
+        for name, values in settable.items():
+            for value in values:
+                if name in BY_NAME:
+                    BY_NAME[name].check(value)
+                    continue
+                problem = declared[name].range_error(value)
+                if problem:
+                    raise ValueError(f"unit {label!r}: {problem}")
 
 
 def build_units(

@@ -26,6 +26,12 @@ class UnitRun:
     run_seconds: float = 0.0
 
 
+def unit_file_name(name: str, fmi_version: int) -> str:
+    """``NAME.fmu`` for an FMI 2.0 unit, ``NAME_fmi3.fmu`` for FMI 3.0: building one
+    version never overwrites the other's unit in the same folder."""
+    return f"{name}.fmu" if fmi_version == 2 else f"{name}_fmi{fmi_version}.fmu"
+
+
 def build_scene_units(
     scene: Scene,
     directory: str | Path | None = None,
@@ -36,7 +42,8 @@ def build_scene_units(
     """Build (or take from the cache) the unit of every formulation of the scene.
 
     Every model is built and every name checked before the first unit is written.
-    ``directory`` None leaves the units in the cache; ``fmi_version`` is 2 or 3.
+    ``directory`` None leaves the units in the cache; ``fmi_version`` is 2 or 3 (the
+    file names differ, :func:`unit_file_name`, so one folder can hold both).
     """
     from fmubeam.fmu import build_fmu
     from fmubeam.fmu.build import check_fmi_version
@@ -48,7 +55,9 @@ def build_scene_units(
         if progress:
             progress(f"building {model.name}")
         started = time.perf_counter()
-        target = None if directory is None else Path(directory) / f"{model.name}.fmu"
+        target = (
+            None if directory is None else Path(directory) / unit_file_name(model.name, fmi_version)
+        )
         path = build_fmu(model, target, cache_dir, solver=scene.solver, fmi_version=fmi_version)
         units[key] = UnitRun(key, Path(path), time.perf_counter() - started, model)
     return units
@@ -89,11 +98,25 @@ def _with_stop_time(scene: Scene, stop_time: float) -> Scene:
     )
 
 
-def write_result_csv(result: np.ndarray, path: Path) -> Path:
-    """One column per field of a run's result (time first), one row per output time."""
-    names = result.dtype.names
+def write_result_csv(
+    result: np.ndarray, path: Path, model: Model | None = None, all_outputs: bool = False
+) -> Path:
+    """One row per output time: time, then the outputs of ``model`` (those its scene
+    asked for), or every recorded variable (states too) with ``all_outputs`` or without
+    a model; each header names its unit, ``tip.v [m]``."""
+    from fmubeam.studies.batch.plan import column_label
+
+    names = list(result.dtype.names)
+    units = {"time": "s"}
+    if model is not None:
+        variables = model.states + model.inputs + model.parameters + model.outputs
+        units.update({v.name: v.unit for v in variables if v.unit})
+        if not all_outputs:
+            kept = set(model.output_names)
+            names = [name for name in names if name == "time" or name in kept]
+    header = ",".join(column_label(name, units) for name in names)
     columns = np.column_stack([result[name] for name in names])
-    np.savetxt(path, columns, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    np.savetxt(path, columns, delimiter=",", header=header, comments="", fmt="%.10g")
     return path
 
 
