@@ -73,15 +73,16 @@ def test_every_option_of_every_subcommand_has_help_text() -> None:
 
 
 def test_default_output_folders_follow_one_convention() -> None:
-    """out/<scene> for the commands that run a scene's units, out/<command> otherwise; no
-    command writes into the repository's own folders (docs/) unless told to."""
+    """fmus/<scene> for ``build`` (the units, beside the study scripts), out/<scene> for the
+    other commands that run a scene's units, out/<command> otherwise; no command writes
+    into the repository's tracked folders (docs/) unless told to."""
     expected = {
         ("demo",): "out/demo",
         ("validate-formulations",): "out/validation",
         ("sweep",): "out/sweep",
         ("cosim", "slew"): "out/cosim",
         ("optimize", "kane_free_hub"): "out/optimize",
-        ("build", "kane_spinup"): None,  # out/<scene name>, known once the scene is read
+        ("build", "kane_spinup"): None,  # fmus/<scene name>, known once the scene is read
         ("simulate", "kane_spinup"): None,
         ("linearize", "kane_spinup"): None,  # out/<scene name>/linear
     }
@@ -89,11 +90,10 @@ def test_default_output_folders_follow_one_convention() -> None:
     for argv, folder in expected.items():
         output = parser.parse_args(list(argv)).output
         assert (None if output is None else Path(output)) == (folder and Path(folder)), argv
-    help_text = {name: COMMANDS[name].arguments for name in ("build", "simulate")}
-    for name in help_text:
+    for name, folder in (("build", "fmus/<scene name>"), ("simulate", "out/<scene name>")):
         sub = argparse.ArgumentParser()
         COMMANDS[name].arguments(sub)
-        assert "out/<scene name>" in sub.format_help().replace("\n", " ")
+        assert folder in sub.format_help().replace("\n", " ")
 
 
 def test_python_dash_m_runs_the_command() -> None:

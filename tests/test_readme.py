@@ -209,28 +209,41 @@ def test_no_tracked_text_names_a_machine_specific_path() -> None:
 
 
 def test_an_install_ships_every_data_file_of_the_package() -> None:
-    """``pip install .`` (not editable) copies only the Python files and the package-data
-    patterns of pyproject.toml: every other file of the package (C sources, shipped scenes,
-    the reference data, the measured tables) must match one, or an installed fmubeam
-    cannot build a unit or load a scene."""
+    """``pip install .`` (not editable) copies only the packages listed in pyproject.toml,
+    their Python files and the package-data patterns: every package folder must be listed
+    (the shipped scenes of ``models/`` as ``fmubeam.models``), and every other file (C
+    sources, shipped scenes, the reference data, the measured tables) must match a pattern,
+    or an installed fmubeam cannot build a unit or load a scene."""
     import fnmatch
 
     root = README.parent
-    patterns = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
+    setuptools = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
         "setuptools"
-    ]["package-data"]
+    ]
+    folders = {"fmubeam": root / "fmubeam"}
+    for package in setuptools["packages"]:
+        mapped = setuptools["package-dir"].get(package)
+        folders[package] = root / (mapped or package.replace(".", "/"))
+    found = {
+        ".".join(init.parent.relative_to(root).parts)
+        for init in (root / "fmubeam").rglob("__init__.py")
+    }
+    assert found | {"fmubeam.models"} == set(setuptools["packages"])
+    assert (folders["fmubeam.models"] / "kane_spinup.toml").is_file()
     missing = []
-    for path in sorted((root / "fmubeam").rglob("*")):
-        if not path.is_file() or path.suffix in (".py", ".pyc") or "__pycache__" in path.parts:
-            continue
-        name = path.relative_to(root).as_posix()
-        shipped = any(
-            fnmatch.fnmatch(name, f"{package.replace('.', '/')}/{pattern}")
-            for package, listed in patterns.items()
-            for pattern in listed
-        )
-        if not shipped:
-            missing.append(name)
+    for package, folder in folders.items():
+        for path in sorted(folder.glob("*")) + sorted(folder.glob("*/*")):
+            below = path.relative_to(folder)
+            if (
+                not path.is_file()
+                or path.suffix in (".py", ".pyc")
+                or "__pycache__" in below.parts
+                or (len(below.parts) > 1 and (path.parent / "__init__.py").is_file())
+            ):
+                continue
+            patterns = setuptools["package-data"].get(package, [])
+            if not any(fnmatch.fnmatch(below.as_posix(), pattern) for pattern in patterns):
+                missing.append(path.relative_to(root).as_posix())
     assert not missing, f"not in [tool.setuptools.package-data]: {missing}"
 
 

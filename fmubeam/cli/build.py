@@ -8,9 +8,9 @@ from pathlib import Path
 from fmubeam.cli.registry import (
     EXIT_OK,
     EXIT_USAGE,
+    UNITS_ROOT,
     Progress,
     command,
-    default_output,
     error,
     formulations_argument,
     load,
@@ -23,7 +23,7 @@ from fmubeam.cli.registry import (
 def arguments(parser: argparse.ArgumentParser) -> None:
     scene_argument(parser)
     parser.add_argument(
-        "-o", "--output", metavar="DIR", help="folder for the units (default: out/<scene name>)"
+        "-o", "--output", metavar="DIR", help="folder for the units (default: fmus/<scene name>)"
     )
     formulations_argument(parser)
     parser.add_argument(
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
             f"{choice['stop_time']:g} s): {choice['formulation']}, modes {choice['modes']}, "
             f"solver {choice['solver']} (measured error {choice['measured_error']:.2g} m)"
         )
-    output = Path(args.output or default_output(scene.name))
+    output = Path(args.output or UNITS_ROOT / scene.name)
     progress = Progress(len(scene.formulations), enabled=not quiet(args))
     units = build_scene_units(scene, output, progress=progress, fmi_version=args.fmi_version)
     progress.done()

@@ -96,6 +96,7 @@ class Progress:
 # -- arguments several commands take ------------------------------------------------------
 
 OUTPUT_ROOT = Path("out")  # every command writes into out/<scene or command> by default
+UNITS_ROOT = Path("fmus")  # ... except ``build``: its units go to fmus/<scene>, beside the studies
 
 
 def default_output(folder: str) -> Path:

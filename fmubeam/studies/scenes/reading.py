@@ -28,7 +28,7 @@ from fmubeam.model.parameters import PARAMETER_NAMES
 from fmubeam.model.tip import TipBody
 from fmubeam.studies.scenes.scene import SIGNAL_KINDS, Scene, SceneError, Signal, _constant
 
-SHIPPED = ("fmubeam.studies.scenes", "shipped")  # package and folder of the shipped scenes
+SHIPPED = "fmubeam.models"  # the shipped scenes: the top-level models/ folder, installed as this
 _TOP_KEYS = (
     "name",
     "description",
@@ -463,7 +463,7 @@ def parse_scene(data: dict, source: str = "<scene>", default_name: str = "scene"
 def _shipped(name: str):
     """The shipped scene file ``name`` (``kane_spinup`` or ``kane_spinup.toml``), or None."""
     file = name if name.endswith(".toml") else f"{name}.toml"
-    resource = resources.files(SHIPPED[0]).joinpath(SHIPPED[1], file)
+    resource = resources.files(SHIPPED).joinpath(file)
     return resource if resource.is_file() else None
 
 
@@ -531,7 +531,7 @@ def _shipped_hint(path: Path) -> str:
 
 def shipped_scenes() -> list[str]:
     """The names of the scenes shipped with fmubeam (``load_scene`` takes each)."""
-    folder = resources.files(SHIPPED[0]).joinpath(SHIPPED[1])
+    folder = resources.files(SHIPPED)
     return sorted(
         entry.name[: -len(".toml")] for entry in folder.iterdir() if entry.name.endswith(".toml")
     )
