@@ -48,7 +48,8 @@ holds each input over a communication step: :meth:`Scene.input_table` gives it e
 signal's mean over the step (:meth:`Signal.step_averages`), not the value at its start.
 
 The modules: :mod:`~.scene` (the checked scene, signals), :mod:`~.reading` (files,
-checks, the shipped scenes of the top-level ``models/`` folder), :mod:`~.running` (units, runs, CSV, figure).
+checks, the shipped scenes of the top-level ``models/`` folder), :mod:`~.running` (units,
+runs, CSV, figure).
 """
 
 from fmubeam.studies.scenes.reading import load_scene, parse_scene, shipped_scenes
