@@ -96,3 +96,32 @@ def test_the_check_sees_a_climbing_import(tmp_path: Path) -> None:
 def test_no_module_is_over_800_lines() -> None:
     lengths = {name: path.read_text(encoding="utf-8").count("\n") for name, path in MODULES.items()}
     assert {name: n for name, n in lengths.items() if n > LONGEST_MODULE} == {}
+
+
+def private_imports(modules: dict[str, Path]) -> list[str]:
+    """'a imports b._c' for each underscore name a module of runtime/ or studies/ imports
+    from another module: what a module keeps private is not another module's API."""
+    found = []
+    for name, path in modules.items():
+        if layer_of(name) not in (LAYERS.index("runtime"), LAYERS.index("studies")):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module != "__future__":
+                found.extend(
+                    f"{name} imports {node.module or '.'}.{alias.name}"
+                    for alias in node.names
+                    if alias.name.startswith("_") and not alias.name.startswith("__")
+                )
+    return found
+
+
+def test_runtime_and_studies_import_no_private_names() -> None:
+    assert private_imports(MODULES) == []
+
+
+def test_the_check_sees_a_private_import(tmp_path: Path) -> None:
+    offender = tmp_path / "offender.py"
+    offender.write_text("from fmubeam.runtime.instance import _fast, open_instance\n")
+    assert private_imports({"fmubeam.studies.offender": offender}) == [
+        "fmubeam.studies.offender imports fmubeam.runtime.instance._fast"
+    ]

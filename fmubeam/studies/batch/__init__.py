@@ -47,10 +47,10 @@ from typing import Any
 from fmubeam.studies.batch.executors import (
     RunFailed,
     UnitSession,
-    _run_in_pool,
-    _run_in_process,
-    _run_on_dask,
     run_chunk,
+    run_in_pool,
+    run_in_process,
+    run_on_dask,
     session_for,
 )
 from fmubeam.studies.batch.plan import (
@@ -63,7 +63,7 @@ from fmubeam.studies.batch.plan import (
     Row,
     Run,
     RunSettings,
-    _chunks,
+    chunked,
     column_units,
     default_chunk_size,
     grid_points,
@@ -75,7 +75,7 @@ from fmubeam.studies.batch.results import (
     Progress,
     ResultsFile,
     SweepBusyError,
-    _parse_value,
+    parse_value,
     plot_sweep,
     to_pandas,
     to_structured_array,
@@ -193,17 +193,17 @@ def sweep(
         for key, stored in results.rows.items():
             if retry_failed and stored["status"] != OK:
                 continue
-            finished[key] = {c: _parse_value(stored[c], column_types[c]) for c in columns}
+            finished[key] = {c: parse_value(stored[c], column_types[c]) for c in columns}
     todo = [run for run in runs if run.key not in finished]
     todo = list({run.key: run for run in todo}.values())  # identical runs once
     size = chunk_size or default_chunk_size(len(todo), workers)
-    chunks = _chunks(todo, size)
+    chunks = chunked(todo, size)
     if scheduler is not None:
-        batches = _run_on_dask(chunks, settings, workers, scheduler)
+        batches = run_on_dask(chunks, settings, workers, scheduler)
     elif workers == 1:
-        batches = _run_in_process(chunks, settings)
+        batches = run_in_process(chunks, settings)
     else:
-        batches = _run_in_pool(chunks, settings, workers)
+        batches = run_in_pool(chunks, settings, workers)
 
     bar = Progress(len(todo), progress)
     try:

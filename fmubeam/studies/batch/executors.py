@@ -389,12 +389,12 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_in_process(chunks: Iterable[Chunk], settings: RunSettings) -> Iterator[list[Row]]:
+def run_in_process(chunks: Iterable[Chunk], settings: RunSettings) -> Iterator[list[Row]]:
     for chunk in chunks:
         yield run_chunk(chunk, settings)
 
 
-def _run_in_pool(
+def run_in_pool(
     chunks: Iterable[Chunk], settings: RunSettings, workers: int
 ) -> Iterator[list[Row]]:
     """A process pool; a crash (BrokenProcessPool) restarts it and reruns the runs then in
@@ -468,7 +468,7 @@ def _dask_client(scheduler: str, workers: int):
     return Client(scheduler), None
 
 
-def _run_on_dask(
+def run_on_dask(
     chunks: Iterable[Chunk], settings: RunSettings, workers: int, scheduler: str
 ) -> Iterator[list[Row]]:
     """A Dask cluster (``"local"``: a LocalCluster of ``workers`` processes). A chunk whose

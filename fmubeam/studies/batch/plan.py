@@ -213,7 +213,7 @@ def _typed(unit: str, name: str, kind: str, value: float | int) -> float | int:
     return int(value)
 
 
-def _chunks(runs: Sequence[Run], size: int) -> Iterator[Chunk]:
+def chunked(runs: Sequence[Run], size: int) -> Iterator[Chunk]:
     for start in range(0, len(runs), size):
         yield list(runs[start : start + size])
 

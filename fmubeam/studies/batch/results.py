@@ -114,7 +114,7 @@ def _csv_value(value: Any) -> Any:
     return value
 
 
-def _parse_value(text: str, kind: type) -> Any:
+def parse_value(text: str, kind: type) -> Any:
     if kind is str:
         return text
     if text == "":

@@ -44,7 +44,7 @@ import numpy as np
 from fmubeam.runtime.instance import Selection, UnitCallError, UnitInstance
 from fmubeam.runtime.stepper import FAILED_CALLS, UnitPlan, function_address, stepper
 from fmubeam.studies.cosim.ssp import read_ssp
-from fmubeam.studies.cosim.system import System, _check_method
+from fmubeam.studies.cosim.system import System, check_method
 
 log = logging.getLogger(__name__)
 
@@ -357,7 +357,7 @@ class CoSimulation:
         step_size = system.step_size if step_size is None else step_size
         method = method or system.method
         extrapolation = extrapolation or system.extrapolation
-        _check_method(method, extrapolation)
+        check_method(method, extrapolation)
         if acceleration not in ("anderson", "fixed-point"):
             raise ValueError(
                 f"acceleration must be 'anderson' or 'fixed-point', not {acceleration!r}"

@@ -72,10 +72,10 @@ class System:
         for unit in self.start_values:
             if unit not in self.units:
                 raise ValueError(f"start values given for an unknown unit {unit!r}")
-        _check_method(self.method, self.extrapolation)
+        check_method(self.method, self.extrapolation)
 
 
-def _check_method(method: str, extrapolation: str) -> None:
+def check_method(method: str, extrapolation: str) -> None:
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}")
     if extrapolation not in EXTRAPOLATIONS:

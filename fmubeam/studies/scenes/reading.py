@@ -26,7 +26,7 @@ from fmubeam.model.mount import Mount
 from fmubeam.model.outputs import ALL_OUTPUTS
 from fmubeam.model.parameters import PARAMETER_NAMES
 from fmubeam.model.tip import TipBody
-from fmubeam.studies.scenes.scene import SIGNAL_KINDS, Scene, SceneError, Signal, _constant
+from fmubeam.studies.scenes.scene import SIGNAL_KINDS, Scene, SceneError, Signal, constant_signal
 
 SHIPPED = "fmubeam.models"  # the shipped scenes: the top-level models/ folder, installed as this
 _TOP_KEYS = (
@@ -345,7 +345,7 @@ def _read_solver(check: _Checker, data: dict) -> SolverSettings:
 
 def _read_signal(check: _Checker, value: object, key: str) -> Signal:
     if isinstance(value, int | float) and not isinstance(value, bool):
-        return _constant(check.number({"v": value}, key + ".v", _MISSING))
+        return constant_signal(check.number({"v": value}, key + ".v", _MISSING))
     if not isinstance(value, dict):
         raise check.fail(key, value, f"a number or a signal table with kind = {SIGNAL_KINDS}")
     kind = check.choice(value, f"{key}.kind", SIGNAL_KINDS)

@@ -97,7 +97,7 @@ def _table_integral(time: np.ndarray, value: np.ndarray, t: np.ndarray) -> np.nd
     return cumulative[segment] + value[segment] * inside + 0.5 * slope * inside**2 + before
 
 
-def _constant(value: float) -> Signal:
+def constant_signal(value: float) -> Signal:
     return Signal("constant", (("value", value),))
 
 
@@ -226,7 +226,7 @@ class Scene:
         )
         table["time"] = times
         for variable in model.inputs:
-            signal = self.inputs.get(variable.name, _constant(variable.start))
+            signal = self.inputs.get(variable.name, constant_signal(variable.start))
             table[variable.name] = signal.step_averages(times) if held else signal(times)
         return table
 

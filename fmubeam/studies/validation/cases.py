@@ -90,7 +90,7 @@ CASES_BY_KEY = {case.key: case for case in CASES}
 MODES_CASE = "kane_6"
 
 
-def _formulations():
+def formulation_registry():
     """The formulation registry, :mod:`fmubeam.model.formulations`."""
     from fmubeam.model import formulations
 
@@ -140,7 +140,7 @@ class StudySettings:
 
     def axial_modes(self, formulation: str, inplane: int) -> int:
         """Axial modes that go with ``inplane`` bending modes (0 without an axial field)."""
-        if not _formulations().get(formulation).has_axial_field:
+        if not formulation_registry().get(formulation).has_axial_field:
             return 0
         if formulation in COUPLED_STRAIN:
             return inplane

@@ -12,7 +12,7 @@ from fmubeam.studies import metrics
 if TYPE_CHECKING:
     pass
 
-from fmubeam.studies.validation.cases import CASES_BY_KEY, MODES_CASE, _formulations
+from fmubeam.studies.validation.cases import CASES_BY_KEY, MODES_CASE, formulation_registry
 from fmubeam.studies.validation.runs import Study
 
 COLOURS = {
@@ -57,7 +57,9 @@ def plot_case(study: Study, case_key: str, path: Path) -> None:
     plt = _pyplot()
     case = CASES_BY_KEY[case_key]
     reference = study.references[case_key]
-    runs = {k: study.runs[case_key][k] for k in _formulations().KEYS if k in study.runs[case_key]}
+    runs = {
+        k: study.runs[case_key][k] for k in formulation_registry().KEYS if k in study.runs[case_key]
+    }
     panels = 3 if case.free else 2
     figure, axes = plt.subplots(
         panels, 1, figsize=(10, 3.4 * panels + 1.0), sharex=True, constrained_layout=True
@@ -106,7 +108,7 @@ def plot_modes(study: Study, path: Path) -> None:
     reference = study.references[MODES_CASE]
     peak_reference, _ = metrics.peak(reference.t, reference.tip_v)
     figure, (left, right) = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
-    for key in _formulations().KEYS:
+    for key in formulation_registry().KEYS:
         by_count = study.mode_runs.get(key)
         if not by_count:
             continue
@@ -191,7 +193,7 @@ def plot_frequencies(study: Study, path: Path) -> None:
     right.plot(rates, check.reference_chordwise, "ko", markersize=8, label="reference")
     expected = np.sqrt(np.maximum(np.array(check.published_flapwise) ** 2 - rates**2, 0.0))
     right.plot(rates, expected, "k--", label="√(ω_f² − Ω²), published ω_f")
-    for key in _formulations().KEYS:
+    for key in formulation_registry().KEYS:
         style = {"color": COLOURS[key], "linestyle": STYLES.get(key, "-"), "linewidth": 1.3}
         left.plot(rates, check.flapwise[key], label=key, **style)
         right.plot(rates, check.chordwise[key], label=key, **style)

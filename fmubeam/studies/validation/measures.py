@@ -20,7 +20,7 @@ from fmubeam.studies.published import ROTATING_FLAPWISE_FIRST
 if TYPE_CHECKING:
     pass
 
-from fmubeam.studies.validation.cases import ReferenceRun, StudySettings, _formulations
+from fmubeam.studies.validation.cases import ReferenceRun, StudySettings, formulation_registry
 
 
 @dataclass
@@ -93,7 +93,7 @@ def frequency_check(settings: StudySettings) -> FrequencyCheck:
     flapwise: dict[str, list[float]] = {}
     chordwise: dict[str, list[float]] = {}
     n = settings.frequency_modes
-    for key in _formulations().KEYS:
+    for key in formulation_registry().KEYS:
         axial = max(settings.axial_modes(key, n), 1)
         flap_model = build_model(
             key, beam, HubMotion(kind="constant"), Modes(inplane=0, outofplane=n, axial=axial)

@@ -21,7 +21,7 @@ from fmubeam.studies.validation.cases import (
     COSTLY,
     MODES_CASE,
     ReferenceRun,
-    _formulations,
+    formulation_registry,
 )
 from fmubeam.studies.validation.figures import plot_case, plot_frequencies, plot_locking, plot_modes
 from fmubeam.studies.validation.measures import Measures
@@ -83,7 +83,7 @@ def case_table(study: Study, case_key: str) -> list[str]:
         momentum_drift = metrics.drift(reference.t, reference.H, case.T_s)
         row += f" {reference.omega[-1]:.4f} | {energy_drift:.2e} | {momentum_drift:.2e} |"
     lines.append(row)
-    for key in _formulations().KEYS:
+    for key in formulation_registry().KEYS:
         values = study.measures[case_key].get(key)
         if values is None:
             lines.append(f"| {key} | failed | | | | | | | |" + (" | | |" if case.free else ""))
@@ -140,7 +140,9 @@ def _reading(study: Study) -> list[str]:
         return ", ".join(f"{peak_change(c, key):+.3g} % ({c})" for c in cases)
 
     fast = [c for c in prescribed if CASES_BY_KEY[c].Omega_s > 1.0]
-    good = [k for k in _formulations().KEYS if all(abs(peak_change(c, k)) < 1.0 for c in fast)]
+    good = [
+        k for k in formulation_registry().KEYS if all(abs(peak_change(c, k)) < 1.0 for c in fast)
+    ]
     worst = {key: max(abs(peak_change(c, key)) for c in fast) for key in good}
     lines.append(
         "**Agreement.** Within 1 % of the reference peak on every prescribed spin-up above "
@@ -168,7 +170,7 @@ def _reading(study: Study) -> list[str]:
     else:
         lines[-1] += "."
     if "kane_1" in study.settings.cases:
-        spread = [abs(peak_change("kane_1", k)) for k in _formulations().KEYS]
+        spread = [abs(peak_change("kane_1", k)) for k in formulation_registry().KEYS]
         lines.append(
             f"At Ω_s = 1 rad/s, below the first bending frequency, all {len(spread)} peaks are "
             f"within {max(spread):.2g} % of the reference, `conventional` "
@@ -440,7 +442,7 @@ def kept_section(text: str) -> str:
 def _frequency_section(study: Study, figures: Path) -> list[str]:
     check = study.frequencies
     plot_frequencies(study, figures / "frequencies.png")
-    keys = _formulations().KEYS
+    keys = formulation_registry().KEYS
     lines = [
         "## Rotating-beam frequencies",
         "",

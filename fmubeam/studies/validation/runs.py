@@ -30,7 +30,7 @@ from fmubeam.studies.validation.cases import (
     Case,
     ReferenceRun,
     StudySettings,
-    _formulations,
+    formulation_registry,
     run_reference,
 )
 from fmubeam.studies.validation.measures import (
@@ -81,7 +81,7 @@ class RunResult:
 
 def _output_names(formulation: str, free_hub: bool) -> list[str]:
     names = ["tip.v", "hub.omega"]
-    if _formulations().get(formulation).axial != "rigid":
+    if formulation_registry().get(formulation).axial != "rigid":
         names.append("tip.u")
     if free_hub:
         names += ["H", "energy.kinetic", "energy.strain"]
@@ -193,7 +193,7 @@ def _unit_requests(settings: StudySettings) -> list[UnitRequest]:
             "beam.rhoA": beam.rhoA,
             "beam.EI": beam.EI,
         }
-        spec = _formulations().get(key)
+        spec = formulation_registry().get(key)
         if spec.has_axial_field or key == "laskin":
             values["beam.EA"] = beam.EA
         if key == "likins":
@@ -205,7 +205,7 @@ def _unit_requests(settings: StudySettings) -> list[UnitRequest]:
         output_interval=settings.output_interval,
         cache_dir=settings.cache_dir,
     )
-    for key in _formulations().KEYS:
+    for key in formulation_registry().KEYS:
         modes = settings.modes(key)
         runs = [spinup_run(key, c, "main") for c in spinup]
         if runs:
@@ -214,7 +214,7 @@ def _unit_requests(settings: StudySettings) -> list[UnitRequest]:
             run = RunRequest("main", {}, case_key, free_hub=True)
             requests.append(UnitRequest(key, modes, case_key, (run,), **common))
     if MODES_CASE in settings.cases:
-        for key in _formulations().KEYS:
+        for key in formulation_registry().KEYS:
             if key == "conventional":  # diverges: its error says nothing about the modes
                 continue
             for count in settings.mode_study_counts(key):
@@ -352,7 +352,11 @@ def _assemble(
         references,
         runs,
         measures,
-        {k: dict(sorted(mode_runs[k].items())) for k in _formulations().KEYS if k in mode_runs},
+        {
+            k: dict(sorted(mode_runs[k].items()))
+            for k in formulation_registry().KEYS
+            if k in mode_runs
+        },
         {k: dict(sorted(v.items())) for k, v in locking.items()},
         frequencies,
         closed_form,
