@@ -86,6 +86,9 @@ def test_quick_study_writes_its_tables_and_figures(tmp_path, fmu_cache_dir) -> N
     path = write_report(study, tmp_path)
     text = path.read_text(encoding="utf-8")
     assert "| **reference** |" in text
+    # the prose states the numbers of this study, not those of the default one
+    assert f"{KANE.first_bending_frequency():.3g} rad/s for Kane's beam" in text
+    assert f"by {settings.stop_time:g} s" in text and f"over 0-{settings.stop_time:g} s" in text
     for key in formulations.KEYS:
         assert f"| {key} |" in text
     for name in ("kane_6", "modes", "locking", "frequencies"):

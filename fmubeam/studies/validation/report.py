@@ -28,6 +28,8 @@ from fmubeam.studies.validation.measures import Measures
 from fmubeam.studies.validation.runs import Study
 
 FIGURES_FOLDER = "validation"
+AGREEMENT_PERCENT = 1.0  # "agrees": peak within this much of the reference's on every fast case
+SLOW_SPIN = 1.0  # rad/s: the cases at or below this spin are "slow", the others "fast"
 
 
 def _number(value: float | None, digits: int = 4) -> str:
@@ -139,14 +141,17 @@ def _reading(study: Study) -> list[str]:
     def changes(key: str, cases: list[str]) -> str:
         return ", ".join(f"{peak_change(c, key):+.3g} % ({c})" for c in cases)
 
-    fast = [c for c in prescribed if CASES_BY_KEY[c].Omega_s > 1.0]
+    fast = [c for c in prescribed if CASES_BY_KEY[c].Omega_s > SLOW_SPIN]
     good = [
-        k for k in formulation_registry().KEYS if all(abs(peak_change(c, k)) < 1.0 for c in fast)
+        k
+        for k in formulation_registry().KEYS
+        if all(abs(peak_change(c, k)) < AGREEMENT_PERCENT for c in fast)
     ]
     worst = {key: max(abs(peak_change(c, key)) for c in fast) for key in good}
     lines.append(
-        "**Agreement.** Within 1 % of the reference peak on every prescribed spin-up above "
-        f"1 rad/s: {', '.join(f'`{k}` (worst {worst[k]:.2g} %)' for k in good)}. "
+        f"**Agreement.** Within {AGREEMENT_PERCENT:g} % of the reference peak on every "
+        f"prescribed spin-up above {SLOW_SPIN:g} rad/s: "
+        f"{', '.join(f'`{k}` (worst {worst[k]:.2g} %)' for k in good)}. "
         "Each keeps the axial load that the spin-up itself produces at the current hub rate: "
         "`nonlinear` and `hanagud_sarkar` through the axial field and its coupled strain, "
         "`kane` and `vigneron` through the foreshortening in the kinetic energy, "
@@ -172,7 +177,8 @@ def _reading(study: Study) -> list[str]:
     if "kane_1" in study.settings.cases:
         spread = [abs(peak_change("kane_1", k)) for k in formulation_registry().KEYS]
         lines.append(
-            f"At Ω_s = 1 rad/s, below the first bending frequency, all {len(spread)} peaks are "
+            f"At Ω_s = {CASES_BY_KEY['kane_1'].Omega_s:g} rad/s, below the first bending "
+            f"frequency, all {len(spread)} peaks are "
             f"within {max(spread):.2g} % of the reference, `conventional` "
             f"({peak_change('kane_1', 'conventional'):+.3g} %) and `likins` "
             f"({peak_change('kane_1', 'likins'):+.3g} %) included: stiffening matters little "
@@ -199,7 +205,8 @@ def _reading(study: Study) -> list[str]:
         lines[-1] += (
             " Its steady-spin frequencies are right (below), which is exactly Likins' "
             f"premise; in the time history the residual vibration after T_s "
-            f"({_number(values.residual_amplitude, 2)} m at Ω_s = 6 against the reference's "
+            f"({_number(values.residual_amplitude, 2)} m at Ω_s = "
+            f"{CASES_BY_KEY['kane_6'].Omega_s:g} against the reference's "
             f"{_number(_reference_residual(study.references['kane_6']), 2)} m) "
             "carries the wrong spin-up with it."
         )
@@ -250,12 +257,17 @@ def _reading(study: Study) -> list[str]:
         for c in fast
         if "conventional" in study.measures[c]
     ]
+    beams = {CASES_BY_KEY[c].beam: CASES_BY_KEY[c] for c in prescribed}  # one case per beam
+    frequencies = ", ".join(
+        f"{case.beam_properties.first_bending_frequency():.3g} rad/s for {case.title.split(',')[0]}"
+        for case in beams.values()
+    )
     lines.append(
         "**Conventional diverges.** Premature linearisation (Sharf §2, DF-1 with the linear "
         "strain ε = u') leaves the centrifugal softening −½ω²∫ρv² without the stiffening "
-        "that balances it; once the spin passes the first bending frequency (3.80 rad/s for "
-        "Kane's beam, 2.91 rad/s for Wu & Haug's) the in-plane bending has negative stiffness "
-        f"and the tip runs away (largest |tip v| by 30 s: {'; '.join(conventional)})."
+        f"that balances it; once the spin passes the first bending frequency ({frequencies}) "
+        "the in-plane bending has negative stiffness and the tip runs away (largest |tip v| "
+        f"by {study.settings.stop_time:g} s: {'; '.join(conventional)})."
     )
     rod, complete = study.locking.get("rod", {}), study.locking.get("complete", {})
     if rod and complete:
@@ -373,11 +385,12 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
         reference_peak, _ = metrics.peak(reference.t, reference.tip_v)
         counts = sorted({n for v in study.mode_runs.values() for n in v})
         lines += [
-            "## Error against the number of modes (Kane, Ω_s = 6 rad/s)",
+            f"## Error against the number of modes ({CASES_BY_KEY[MODES_CASE].title})",
             "",
             f"![modes]({FIGURES_FOLDER}/modes.png)",
             "",
-            "Largest |tip v − reference| over 0-30 s (m); in brackets the peak error. "
+            f"Largest |tip v − reference| over 0-{settings.stop_time:g} s (m); in brackets the "
+            "peak error. "
             f"`conventional` is left out (it diverges for any number of modes); the units of "
             f"{', '.join(f'`{k}`' for k in COSTLY)} grow fastest with the modes (quartic strain "
             "energy, third-order kinetic energy), their study stops at "
