@@ -3,6 +3,7 @@ conservation laws and Kane's spin-up."""
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -302,3 +303,44 @@ def test_torque_needed_matches_the_free_hub(key: str) -> None:
         )
         assert driven_out["hub.torque"] == pytest.approx(torque, rel=1e-9, abs=1e-9)
         assert driven_out["tip.v"] == pytest.approx(free_out["tip.v"], rel=1e-12)
+
+
+def test_an_automatic_axial_basis_switch_is_logged(caplog: pytest.LogCaptureFixture) -> None:
+    """A tip mass's tension needs a strain at the tip: "auto" then takes the complete basis
+    instead of the rod modes, and says so at info level."""
+    from fmubeam.model.tip import TipBody
+
+    with caplog.at_level(logging.INFO, logger="fmubeam.model.assembly"):
+        model = build_model("kane", tip=TipBody(mass=1.0), modes=Modes(inplane=2, axial=2))
+    assert model.summary.axial_basis == "complete"
+    (record,) = [r for r in caplog.records if "axial basis" in r.getMessage()]
+    assert record.levelno == logging.INFO and "'rod' to 'complete'" in record.getMessage()
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="fmubeam.model.assembly"):
+        build_model("kane", modes=Modes(inplane=2, axial=2))  # no tip: no switch
+    assert not [r for r in caplog.records if "axial basis" in r.getMessage()]
+
+
+def test_hub_kinds_are_registered_types_that_own_their_keys_and_checks() -> None:
+    """Each kind of hub motion is one registered class: its scene keys, its profile's
+    parameters, its checks; an unknown kind or drive names the registered ones."""
+    from fmubeam.model.hub import HUB_KINDS, SPINUP, HubMotion, hub_kind
+
+    assert set(HUB_KINDS) == {"spinup", "constant", "input", "input3d", "free"}
+    assert hub_kind("spinup") is SPINUP and HubMotion().type is SPINUP
+    assert HubMotion().profile_parameters == ("spinup.Omega_s", "spinup.T_s")
+    assert HubMotion("constant").profile_parameters == ("hub.Omega",)
+    assert HubMotion("free", J=1.0).profile_parameters == ()
+    driven = HubMotion("free", J=1.0, drive="spinup")
+    assert driven.profile_parameters == ("spinup.Omega_s", "spinup.T_s")
+    assert driven.final_rate_parameter == "spinup.Omega_s"
+    assert HubMotion(T_s=7.0).default_stop_time == 14.0
+    assert HubMotion("constant").default_stop_time == 10.0
+    with pytest.raises(ValueError, match="unknown hub motion 'spin'; allowed: spinup, constant"):
+        HubMotion("spin")
+    with pytest.raises(ValueError, match="allowed: input, spinup"):
+        HubMotion("free", J=1.0, drive="torque")
+    with pytest.raises(ValueError, match="applies to a free hub"):
+        HubMotion("constant", drive="spinup")
+    with pytest.raises(ValueError, match="needs an inertia J > 0"):
+        HubMotion("free")

@@ -29,6 +29,7 @@ No equation of motion is written by hand.
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 
@@ -47,7 +48,7 @@ from fmubeam.model.formulations.context import (
     MechanicsAt,
     qr_solve,
 )
-from fmubeam.model.hub import HubMotion, beam_inertia, kane_spinup, motion_inputs
+from fmubeam.model.hub import HubMotion, beam_inertia, kane_spinup
 from fmubeam.model.modes import Modes, default_quadrature
 from fmubeam.model.mount import BeamKinetics, Mount
 from fmubeam.model.outputs import (
@@ -57,10 +58,12 @@ from fmubeam.model.outputs import (
     output_candidates,
     output_variable,
 )
-from fmubeam.model.parameters import HUB_PARAMETERS, check_fixed, parameter
+from fmubeam.model.parameters import check_fixed, parameter
 from fmubeam.model.point_assembly import expanded, point_mechanics_of
 from fmubeam.model.pointwise import AxialTreatment, axial_treatment, strain_basis_energies
 from fmubeam.model.tip import TipBody
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["ALL_OUTPUTS", "available_outputs", "build_model", "unpruned_model"]
 
@@ -82,7 +85,7 @@ class Request:
 
     @property
     def free(self) -> bool:
-        return self.hub.kind == "free"
+        return self.hub.type.free
 
     @property
     def treatment(self) -> AxialTreatment:
@@ -237,6 +240,17 @@ def declare_symbols(request: Request) -> tuple[BeamSymbols, _Parameters]:
     loaded = request.beam.tip is not None and request.beam.tip.mass > 0
     if request.modes.axial_basis == "auto" and basis == "rod" and loaded:
         basis = "complete"  # the tension of a tip mass needs a strain at the tip
+    chosen = axial_treatment(request.spec, request.modes).basis
+    if na and basis != chosen:
+        logger.info(
+            "%s: axial basis 'auto' switched from %r to %r: %s",
+            request.name or request.spec.key,
+            chosen,
+            basis,
+            "a tip mass's tension needs a strain at the tip"
+            if loaded and chosen == "rod"
+            else "the strain basis carries no tip body, damping or mount",
+        )
     symbols = BeamSymbols(
         beam=request.beam,
         hub=hub,
@@ -564,7 +578,7 @@ def unpruned_model(
     """
     hub = hub or HubMotion()
     modes = modes or Modes()
-    general_hub = hub if hub.kind == "free" else replace(hub, kind="input3d")
+    general_hub = hub if hub.type.free else replace(hub, kind="input3d")
     general_modes = replace(modes, outofplane=max(modes.outofplane, modes.inplane))
     return build_model(formulation, beam, general_hub, general_modes, outputs=None, name=name)
 
@@ -622,20 +636,6 @@ def _state_variables(request: Request, axial_states: bool = True) -> list[Variab
     return positions + rates
 
 
-INPUTS = {
-    "input": (
-        Variable("hub.omega", 0.0, "rad/s", "hub spin rate"),
-        Variable("hub.alpha", 0.0, "rad/s2", "hub spin acceleration"),
-    ),
-    "input3d": motion_inputs(
-        "hub angular velocity",
-        "hub angular acceleration",
-        "inertial acceleration of the hub origin, hub axis",
-    ),
-    "free": (Variable("hub.torque", 0.0, "N.m", "torque applied to the hub"),),
-}
-
-
 def _rigid_spinup_torque(
     request: Request, mechanics: Mechanics, p_physical: ca.MX, t: ca.MX, value: dict
 ) -> ca.MX:
@@ -647,6 +647,35 @@ def _rigid_spinup_torque(
         own["beam.L"], own["beam.rhoA"], own["hub.R"], request.beam.rhoA_shape
     )
     return inertia * kane_spinup(t, value["spinup.Omega_s"], value["spinup.T_s"])[2]
+
+
+def _hub_motion(
+    request: Request,
+    mechanics: Mechanics,
+    p_physical: ca.MX,
+    t: ca.MX,
+    u: ca.MX,
+    value: dict[str, ca.MX],
+) -> tuple[ca.MX, ca.MX, dict[str, ca.MX]]:
+    """(θ, ω about z, the mechanics' motion arguments) of the request's hub, from time,
+    the inputs ``u`` and the profile's parameters ``value``."""
+    hub = request.hub
+    theta, omega3, alpha3 = hub.type.planar_motion(t, u, value)
+    if hub.type.free:
+        torque = u[0]
+        if hub.drive_type.adds_rigid_torque:
+            torque = torque + _rigid_spinup_torque(request, mechanics, p_physical, t, value)
+        return theta, omega3, {"torque": torque}
+    if hub.mount is not None:
+        names = [v.name for v in mechanics.parameters]
+
+        def physical(name: str) -> ca.MX:
+            return p_physical[names.index(name)] if name in names else ca.MX(request.fixed[name])
+
+        return theta, omega3, appendage.mounted_motion(u, physical)
+    if not hub.planar:
+        return theta, omega3, {"omega": u[0:3], "alpha": u[3:6], "accel": u[6:9]}
+    return theta, omega3, {"omega": omega3, "alpha": alpha3}
 
 
 def to_model(
@@ -662,12 +691,12 @@ def to_model(
     free = request.free
     n_q = len(mechanics.coordinates) - len(mechanics.algebraic)  # coordinates that are states
     t = ca.MX.sym("t")
-    has_theta_state = hub.kind == "input"
+    has_theta_state = hub.type.theta_state
     x = ca.MX.sym("x", 2 * n_q + int(has_theta_state))
     Q, Qd = x[:n_q], x[n_q : 2 * n_q]
 
     # parameters: physical ones, then those of the prescribed hub motion
-    profile = [parameter(n).variable(beam, hub) for n in HUB_PARAMETERS.get(hub.profile or "", ())]
+    profile = [parameter(n).variable(beam, hub) for n in hub.profile_parameters]
     hub_fixed = {v.name: request.fixed[v.name] for v in profile if v.name in request.fixed}
     profile = [v for v in profile if v.name not in hub_fixed]
     all_parameters = [*mechanics.parameters, *profile]
@@ -681,37 +710,9 @@ def to_model(
     value = {v.name: p[len(mechanics.parameters) + i] for i, v in enumerate(profile)}
     value.update({key: ca.MX(number) for key, number in hub_fixed.items()})
 
-    inputs = INPUTS.get(hub.kind, ())
-    if free and hub.drive == "spinup":
-        inputs = (replace(inputs[0], description="torque applied to the hub besides the rigid "
-                          "spin-up torque"),)  # fmt: skip
-    if hub.mount is not None:
-        inputs = appendage.MOUNTED_INPUTS
+    inputs = appendage.MOUNTED_INPUTS if hub.mount is not None else hub.type.inputs(hub)
     u = ca.MX.sym("u", len(inputs))
-    zero = ca.MX(0)
-    omega3 = alpha3 = theta = zero
-    if hub.kind == "spinup":
-        theta, omega3, alpha3 = kane_spinup(t, value["spinup.Omega_s"], value["spinup.T_s"])
-    elif hub.kind == "constant":
-        omega3 = value["hub.Omega"]
-        theta = omega3 * t
-    elif hub.kind == "input":
-        omega3, alpha3 = u[0], u[1]
-    if free and hub.drive == "spinup":
-        motion = {"torque": u[0] + _rigid_spinup_torque(request, mechanics, p_physical, t, value)}
-    elif free:
-        motion = {"torque": u[0]}
-    elif hub.mount is not None:
-        names = [v.name for v in mechanics.parameters]
-
-        def physical(name: str) -> ca.MX:
-            return p_physical[names.index(name)] if name in names else ca.MX(request.fixed[name])
-
-        motion = appendage.mounted_motion(u, physical)
-    elif hub.kind == "input3d":
-        motion = {"omega": u[0:3], "alpha": u[3:6], "accel": u[6:9]}
-    else:
-        motion = {"omega": omega3, "alpha": alpha3}
+    theta, omega3, motion = _hub_motion(request, mechanics, p_physical, t, u, value)
 
     def evaluate(Q_at: ca.MX, Qd_at: ca.MX) -> tuple[ca.MX, ca.MX]:
         result = mechanics.function(Q=Q_at, Qd=Qd_at, p=p_physical, **motion)
@@ -722,7 +723,7 @@ def to_model(
         quasi = QuasiStatic(names.index(mechanics.algebraic[0]), len(mechanics.algebraic),
                             mechanics.stiffness)  # fmt: skip
         arguments = [motion.get(n, ca.MX.zeros(size)) for n, size in mechanics.motion]
-        rates = motion_rates(hub.kind, t, dict(zip(mechanics.motion_names, arguments, strict=True)))
+        rates = motion_rates(hub.type, t, dict(zip(mechanics.motion_names, arguments, strict=True)))
         Q, Qd, Qdd = quasi_static_solution(
             mechanics.function, quasi, Q, Qd, arguments, rates, p_physical
         )
@@ -747,7 +748,7 @@ def to_model(
     states = _state_variables(request, axial_states=not mechanics.algebraic)
     if has_theta_state:
         states.append(Variable("hub.theta", 0.0, "rad", "hub spin angle"))
-    stop_time = 2 * hub.T_s if hub.kind in ("spinup", "free") else 10.0
+    stop_time = hub.default_stop_time
     extras = [
         phrase
         for phrase, present in (
@@ -760,7 +761,8 @@ def to_model(
     return Model(
         name=request.name or f"beam_{spec.key}_{hub.kind}",
         description=f"{beam.name} beam, {spec.key} formulation ({spec.school}), "
-        f"{hub.kind} hub{' driven by the rigid spin-up torque' if hub.drive != 'input' else ''}"
+        f"{hub.kind} hub"
+        f"{' driven by the rigid spin-up torque' if hub.drive_type.adds_rigid_torque else ''}"
         f", modes: {nv} in-plane, {nw} out-of-plane, {na} axial"
         + "".join(f", {phrase}" for phrase in extras),
         t=t,

@@ -41,8 +41,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
+
+if TYPE_CHECKING:
+    from fmubeam.model.hub import HubKind
 
 DEFAULT_ITERATIONS = 1
 DEFAULT_RATE_PASSES = 1
@@ -86,15 +90,15 @@ def axial_stiffness(mechanics: ca.Function, algebraic: QuasiStatic) -> ca.Functi
     return ca.Function("axial_stiffness", [arguments[-1]], [ca.densify(stiffness)])
 
 
-def motion_rates(kind: str, t: ca.MX, motion: dict[str, ca.MX]) -> list[ca.MX]:
+def motion_rates(kind: HubKind, t: ca.MX, motion: dict[str, ca.MX]) -> list[ca.MX]:
     """Time derivatives of the given hub-motion arguments, in the order of ``motion``:
     exact for a prescribed profile of t, ω̇ = α for inputs (whose own derivatives are
     unknown and taken as zero), zero for a constant spin or a free hub's torque."""
     rates = {name: ca.MX.zeros(value.sparsity()) for name, value in motion.items()}
-    if kind in ("spinup", "input", "input3d") and "omega" in motion:
+    if kind.rate_is_alpha and "omega" in motion:
         rates["omega"] = motion["alpha"]
-    if kind == "spinup":
-        rates["alpha"] = ca.jtimes(motion["alpha"], t, ca.MX(1))
+    if "alpha" in motion:
+        rates["alpha"] = kind.alpha_rate(t, motion["alpha"])
     return list(rates.values())
 
 

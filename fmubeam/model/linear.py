@@ -42,6 +42,7 @@ import casadi as ca
 import numpy as np
 
 from fmubeam.model.contract import Model
+from fmubeam.model.hub import hub_kind
 
 FIELDS = {"q.v": "in-plane", "q.w": "out-of-plane", "hub.theta": "hub", "hub.omega": "hub"}
 NEWTON_TOLERANCE = 1e-12
@@ -142,21 +143,14 @@ def _spin_settings(
         raise ValueError(f"spin rate {spin!r} is not finite")
     parameters = _numbers(parameters, "parameter")
     _check_names(parameters, model.parameter_names, "parameter", model)
-    kind = model.summary.hub_kind
-    states: dict[str, float] = {}
-    inputs = {name: 0.0 for name in model.input_names}
+    steady = hub_kind(model.summary.hub_kind).steady_spin(spin)
+    for name, value in steady.parameters.items():
+        _set_spin_parameter(model, name, value, parameters)
     time = 0.0
-    if kind == "constant":
-        _set_spin_parameter(model, "hub.Omega", spin, parameters)
-    elif kind == "spinup":
-        _set_spin_parameter(model, "spinup.Omega_s", spin, parameters)
-        time = float(_parameter_value(model, "spinup.T_s", parameters))
-    elif kind == "input":
-        inputs["hub.omega"] = spin
-    elif kind == "input3d":
-        inputs["hub.omega[3]"] = spin
-    else:  # free
-        states.update({"hub.theta": 0.0, "hub.omega": spin})
+    if steady.time_parameter is not None:
+        time = float(_parameter_value(model, steady.time_parameter, parameters))
+    inputs = {name: 0.0 for name in model.input_names} | steady.inputs
+    states = dict(steady.states)
     if "likins.Omega" in model.parameter_names and "likins.Omega" not in parameters:
         parameters["likins.Omega"] = spin
     return states, inputs, parameters, time

@@ -99,9 +99,9 @@ def available_outputs(
         "tip.u": spec.axial != "rigid",
         "tip.v": modes.inplane > 0,
         "tip.w": modes.outofplane > 0,
-        "hub.theta": hub.kind in ("spinup", "constant"),
-        "hub.omega": hub.kind in ("spinup", "constant"),
-        "hub.torque": hub.kind != "free",
+        "hub.theta": hub.type.prescribed,
+        "hub.omega": hub.type.prescribed,
+        "hub.torque": not hub.type.free,
         "root.force[1]": True,
         "root.force[2]": True,
         "root.force[3]": three_d,
@@ -152,10 +152,10 @@ def output_candidates(
         candidates["tip.v"] = parts.tip[1]
     if modes.outofplane:
         candidates["tip.w"] = parts.tip[2]
-    if hub.kind in ("spinup", "constant"):
+    if hub.type.prescribed:
         candidates["hub.theta"] = None
         candidates["hub.omega"] = parts.omega3
-    if hub.kind != "free":
+    if not hub.type.free:
         candidates["hub.torque"] = parts.moment[2] + p["J"] * parts.alpha3
     for i in range(3):
         if three_d or i < 2:

@@ -57,14 +57,14 @@ class Parameter:
 
 def nominal_spin(beam: BeamProperties, hub: HubMotion) -> float:
     """The spin rate a steady axial load is taken at: Ω of a constant spin, else Ω_s."""
-    return hub.Omega if hub.kind == "constant" else hub.Omega_s
+    return hub.type.nominal_spin(hub)
 
 
 def final_rate_parameter(hub: HubMotion) -> str | None:
     """The parameter holding a prescribed profile's final spin rate (None for a hub whose
     motion is an input, or free without a drive): what Likins' nominal spin follows unless
     set."""
-    return {"spinup": "spinup.Omega_s", "constant": "hub.Omega"}.get(hub.profile or "")
+    return hub.final_rate_parameter
 
 
 def _at_least_one(source: Source) -> Source:
@@ -240,12 +240,6 @@ PARAMETERS: tuple[Parameter, ...] = (
 )
 BY_NAME: dict[str, Parameter] = {p.name: p for p in PARAMETERS}
 PARAMETER_NAMES: tuple[str, ...] = tuple(BY_NAME)
-# The parameters of the prescribed profiles (the profile's, not the beam's), by
-# HubMotion.profile: a prescribed spin-up, or a free hub driven by the rigid spin-up torque.
-HUB_PARAMETERS: dict[str, tuple[str, ...]] = {
-    "spinup": ("spinup.Omega_s", "spinup.T_s"),
-    "constant": ("hub.Omega",),
-}
 
 
 def parameter(name: str) -> Parameter:

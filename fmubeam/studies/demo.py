@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from fmubeam.model import formulations
+from fmubeam.model.hub import SPINUP
 from fmubeam.studies import metrics
 from fmubeam.studies.scenes import (
     Scene,
@@ -98,7 +99,7 @@ def run_demo(
                 f"known: {', '.join(formulations.KEYS)}"
             )
         scene = scene.only(formulation_keys)
-    if scene.hub.kind != "spinup" or "tip.v" not in (scene.outputs or ("tip.v",)):
+    if scene.hub.type is not SPINUP or "tip.v" not in (scene.outputs or ("tip.v",)):
         raise SceneError(f"{scene.source}: the demo needs a spin-up scene with output tip.v")
     if stop_time is not None:
         if not (math.isfinite(stop_time) and stop_time > 0):

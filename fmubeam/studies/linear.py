@@ -39,10 +39,10 @@ BENDING_FIELDS = ("in-plane", "out-of-plane")
 def scene_spin_rate(scene: Scene) -> float:
     """The spin rate a scene is about: its constant rate, or the final rate of its spin-up
     (of the hub motion's settings; a run-time parameter of the scene takes precedence)."""
-    name = "hub.Omega" if scene.hub.kind == "constant" else "spinup.Omega_s"
+    name = scene.hub.type.spin_parameter
     if name in scene.parameters:
         return float(scene.parameters[name])
-    return float(scene.hub.Omega if scene.hub.kind == "constant" else scene.hub.Omega_s)
+    return float(scene.hub.type.nominal_spin(scene.hub))
 
 
 def _parameters(scene: Scene, linearization: Linearization) -> dict[str, float]:

@@ -40,6 +40,7 @@ import numpy as np
 
 from fmubeam.fmu.solver import SolverMethod
 from fmubeam.model import formulations
+from fmubeam.model.hub import SPINUP, SPINUP_DRIVE
 from fmubeam.model.modes import Modes
 from fmubeam.model.outputs import available_outputs
 from fmubeam.studies import metrics
@@ -132,15 +133,15 @@ def reference_case(scene: Scene) -> str:
             for key in ("L", "rhoA", "EI", "EA", "rhoA_shape", "EI_shape", "EA_shape")
         )
         if case.free_hub_J is None:
-            same_hub = scene.hub.kind == "spinup"
+            same_hub = scene.hub.type is SPINUP
         else:
-            driven = scene.hub.kind == "free" and scene.hub.drive == "spinup"
+            driven = scene.hub.type.free and scene.hub.drive_type is SPINUP_DRIVE
             same_hub = driven and math.isclose(scene.hub.J, case.free_hub_J)
         same_profile = (scene.hub.Omega_s, scene.hub.T_s) == (case.Omega_s, case.T_s)
         if same_beam and same_hub and same_profile and scene.stop_time <= 30.0:
             return name
     what = f"beam {scene.beam.name}, hub {scene.hub.kind}"
-    if scene.hub.kind in ("spinup", "free"):
+    if scene.hub.type.spins_up:
         what += f" to {scene.hub.Omega_s:g} rad/s in {scene.hub.T_s:g} s"
     why = f" ({'; '.join(problems)})" if problems else ""
     known = "; ".join(f"{name}: {case.title}" for name, case in CASES.items())

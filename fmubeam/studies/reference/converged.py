@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from fmubeam.model.beam import BeamProperties, preset
-from fmubeam.model.hub import HubMotion, rigid_spinup_torque
+from fmubeam.model.hub import SPINUP, HubMotion, rigid_spinup_torque
 from fmubeam.studies.reference.estimates import Refinement, RefinementEstimate
 from fmubeam.studies.reference.solver import RECORDED, ReferenceResult
 
@@ -70,7 +70,7 @@ class ConvergedCase:
     @property
     def hub(self) -> HubMotion:
         if self.free_hub_J is None:
-            return HubMotion("spinup", Omega_s=self.Omega_s, T_s=self.T_s)
+            return HubMotion(SPINUP.name, Omega_s=self.Omega_s, T_s=self.T_s)
         return HubMotion("free", J=self.free_hub_J, Omega_s=self.Omega_s, T_s=self.T_s)
 
     def torque(self) -> Callable[[float], float] | None:

@@ -33,7 +33,7 @@ import numpy as np
 import scipy.sparse
 
 from fmubeam.model.beam import BeamProperties
-from fmubeam.model.hub import HubMotion, kane_spinup
+from fmubeam.model.hub import SPINUP, HubMotion, kane_spinup
 from fmubeam.studies.metrics import peak as peak_of
 from fmubeam.studies.reference.element import (
     CLAMPED_DOFS,
@@ -60,7 +60,7 @@ from fmubeam.studies.reference.integrators import (
 )
 
 INITIAL_STATES = ("undeformed", "steady")
-SUPPORTED_HUB_KINDS = ("spinup", "constant", "input", "free")
+SUPPORTED_HUB_KINDS = (SPINUP.name, "constant", "input", "free")
 METHODS = ("radau", "generalized-alpha")
 
 
@@ -132,7 +132,7 @@ def _prescribed_rates(
     hub: HubMotion, omega: ScalarFunction | None, alpha: ScalarFunction | None
 ) -> tuple[Callable[[float], tuple[float, float]], Callable[[float], float] | None]:
     """(ω(t), ω̇(t)) of a prescribed hub, and θ(t) when it has a closed form."""
-    if hub.kind == "spinup":
+    if hub.type is SPINUP:
 
         def rates(t: float) -> tuple[float, float]:
             _, w, a = kane_spinup(t, hub.Omega_s, hub.T_s)
@@ -376,9 +376,9 @@ def simulate_reference(
 ) -> ReferenceResult:
     """Simulate the beam on its hub from t = 0 to ``t_end`` with the exact beam elements.
 
-    ``hub.kind`` chooses the hub motion: ``"spinup"`` (Kane's profile with ``hub.Omega_s``,
-    ``hub.T_s``), ``"constant"`` (``hub.Omega``), ``"input"`` (callables ``omega(t)`` and
-    ``alpha(t)``) or ``"free"`` (inertia ``hub.J``, applied torque ``torque(t)``, zero if
+    ``hub.kind`` chooses the hub motion: ``spinup`` (Kane's profile with ``hub.Omega_s``,
+    ``hub.T_s``), ``constant`` (``hub.Omega``), ``input`` (callables ``omega(t)`` and
+    ``alpha(t)``) or ``free`` (inertia ``hub.J``, applied torque ``torque(t)``, zero if
     not given, spin rate ``initial_omega`` at t = 0). A prescribed hub may have an inertia
     ``hub.J`` too; the torque output then includes J ω̇. The beam is clamped at (``hub.R``, 0).
 

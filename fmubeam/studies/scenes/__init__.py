@@ -20,9 +20,9 @@ A scene file::
     preset = "kane1987"                  # (values given next to a preset override it)
 
     [hub]
-    kind = "spinup"                      # spinup, constant, input, input3d, free
-    Omega_s = 4.0
-    T_s = 15.0
+    kind = "constant"                    # a registered kind (fmubeam.model.hub.HUB_KINDS):
+    Omega = 4.0                          # spinup, constant, input, input3d, free, each
+                                         # with its own keys (Omega_s, T_s; Omega; drive)
 
     [modes]                              # optional
     inplane = 4
@@ -42,10 +42,11 @@ A scene file::
     [simulation.inputs]                  # input signals (input, input3d and free hubs)
     "hub.torque" = { kind = "sine", amplitude = 5.0, frequency = 2.0 }
 
-A free hub's ``[hub]`` may say ``drive = "spinup"``: the unit then adds the rigid spin-up
-torque itself, from its own parameters (see :mod:`fmubeam.model.hub`). A Co-Simulation unit
-holds each input over a communication step: :meth:`Scene.input_table` gives it each
-signal's mean over the step (:meth:`Signal.step_averages`), not the value at its start.
+A free hub's ``[hub]`` may name a ``drive`` (:data:`fmubeam.model.hub.DRIVES`): with the
+spin-up drive the unit adds the rigid spin-up torque itself, from its own parameters (see
+:mod:`fmubeam.model.hub`). A Co-Simulation unit holds each input over a communication
+step: :meth:`Scene.input_table` gives it each signal's mean over the step
+(:meth:`Signal.step_averages`), not the value at its start.
 
 The modules: :mod:`~.scene` (the checked scene, signals), :mod:`~.reading` (files,
 checks, the shipped scenes of the top-level ``models/`` folder), :mod:`~.running` (units,

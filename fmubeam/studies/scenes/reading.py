@@ -20,7 +20,7 @@ import numpy as np
 from fmubeam.fmu.solver import SOLVER_PARAMETERS, SolverMethod, SolverSettings
 from fmubeam.model import formulations
 from fmubeam.model.beam import PRESETS, BeamProperties, Damping
-from fmubeam.model.hub import DRIVES, KINDS, HubMotion
+from fmubeam.model.hub import DRIVES, HUB_KINDS, KINDS, SPINUP, HubMotion, hub_kind
 from fmubeam.model.modes import AXIAL_FIELDS, MAX_MODES, MODES_AXIAL_BASES, Modes
 from fmubeam.model.mount import Mount
 from fmubeam.model.outputs import ALL_OUTPUTS
@@ -48,13 +48,6 @@ _TOP_KEYS = (
 
 _BEAM_NUMBERS = ("L", "rhoA", "EI", "EA", "EI_w")
 _BEAM_SHAPES = ("rhoA_shape", "EI_shape", "EA_shape")
-_HUB_KEYS_OF_KIND = {  # besides kind, J and R
-    "spinup": ("Omega_s", "T_s"),
-    "constant": ("Omega",),
-    "input": ("Omega_s",),  # Omega_s: the nominal spin rate of likins' steady load
-    "input3d": ("Omega_s",),
-    "free": ("Omega_s", "T_s", "drive"),  # T_s: the default stop time is 2 T_s
-}
 
 
 _MISSING = object()  # marks a key that is absent (None and 0 are values)
@@ -265,15 +258,16 @@ def _read_damping(check: _Checker, data: dict) -> Damping | None:
 
 
 def _read_hub(check: _Checker, data: dict) -> HubMotion:
-    kinds_keys = sorted({k for keys in _HUB_KEYS_OF_KIND.values() for k in keys})
+    """[hub]: the kind's own keys (:class:`~fmubeam.model.hub.HubKind` ``keys``) besides
+    kind, J and R."""
+    kinds_keys = sorted({k for kind in HUB_KINDS.values() for k in kind.keys})
     table = check.table(data, "hub", ("kind", "J", "R", *kinds_keys), True)
-    kind = check.choice(table, "hub.kind", KINDS)
-    own = _HUB_KEYS_OF_KIND[kind]
+    kind = hub_kind(check.choice(table, "hub.kind", KINDS))
     for key in table:
-        if key in kinds_keys and key not in own:
+        if key in kinds_keys and key not in kind.keys:
             raise SceneError(
-                f"{check.source}: hub.{key}: does not apply to hub kind {kind!r}; "
-                f"keys for this kind: kind, J, R, {', '.join(own)}"
+                f"{check.source}: hub.{key}: does not apply to hub kind {kind.name!r}; "
+                f"keys for this kind: kind, J, R, {', '.join(kind.keys)}"
             )
     defaults = HubMotion()
     values = {
@@ -282,12 +276,12 @@ def _read_hub(check: _Checker, data: dict) -> HubMotion:
         "Omega": check.number(table, "hub.Omega", defaults.Omega),
         "R": check.number(table, "hub.R", 0.0, minimum=0.0),
     }
-    if kind == "free":
+    if kind.free:
         values["J"] = check.number(table, "hub.J", _MISSING, positive=True)
-        values["drive"] = check.choice(table, "hub.drive", DRIVES, "input")
+        values["drive"] = check.choice(table, "hub.drive", DRIVES, defaults.drive)
     else:
         values["J"] = check.number(table, "hub.J", 0.0, minimum=0.0)
-    return HubMotion(kind=kind, mount=_read_mount(check, data, kind), **values)
+    return HubMotion(kind=kind.name, mount=_read_mount(check, data, kind.name), **values)
 
 
 def _read_mount(check: _Checker, data: dict, kind: str) -> Mount | None:
@@ -295,8 +289,9 @@ def _read_mount(check: _Checker, data: dict, kind: str) -> Mount | None:
     if "mount" not in data:
         return None
     table = check.table(data, "mount", ("position", "angles"), False)
-    if kind != "input3d":
-        raise check.fail("mount", table, 'hub kind = "input3d" (the bus\'s motion as inputs)')
+    if not hub_kind(kind).mountable:
+        allowed = " or ".join(f'"{k.name}"' for k in HUB_KINDS.values() if k.mountable)
+        raise check.fail("mount", table, f"hub kind = {allowed} (the bus's motion as inputs)")
     return Mount(
         position=check.triple(table, "mount.position", (0.0, 0.0, 0.0)),
         angles=check.triple(table, "mount.angles", (0.0, 0.0, 0.0)),
@@ -349,7 +344,7 @@ def _read_signal(check: _Checker, value: object, key: str) -> Signal:
     if not isinstance(value, dict):
         raise check.fail(key, value, f"a number or a signal table with kind = {SIGNAL_KINDS}")
     kind = check.choice(value, f"{key}.kind", SIGNAL_KINDS)
-    if kind == "spinup":
+    if kind == SPINUP.name:
         check.known_keys(value, key, ("kind", "Omega_s", "T_s", "derivative", "scale"))
         settings = {
             "Omega_s": check.number(value, f"{key}.Omega_s", _MISSING, minimum=0.0),
@@ -387,7 +382,7 @@ def _read_signal(check: _Checker, value: object, key: str) -> Signal:
 def _read_simulation(check: _Checker, data: dict, hub: HubMotion) -> dict:
     keys = ("stop_time", "output_interval", "start", "start_values", "parameters", "inputs")
     table = check.table(data, "simulation", keys, False)
-    default_stop = 2 * hub.T_s if hub.kind in ("spinup", "free") else 10.0
+    default_stop = hub.default_stop_time
     stop_time = check.number(table, "simulation.stop_time", default_stop, positive=True)
     interval = check.number(table, "simulation.output_interval", 0.01, positive=True)
     if interval > stop_time:

@@ -11,13 +11,13 @@ from fmubeam.fmu.solver import SolverSettings
 from fmubeam.model.assembly import build_model, unpruned_model
 from fmubeam.model.beam import BeamProperties
 from fmubeam.model.contract import Model
-from fmubeam.model.hub import HubMotion, kane_spinup
+from fmubeam.model.hub import SPINUP, HubMotion, kane_spinup
 from fmubeam.model.modes import Modes
 from fmubeam.model.outputs import available_outputs
 from fmubeam.model.parameters import values_of
 from fmubeam.runtime.timegrid import time_grid
 
-SIGNAL_KINDS = ("spinup", "sine", "table")
+SIGNAL_KINDS = (SPINUP.name, "sine", "table")  # a spin-up signal follows the hub kind's profile
 
 
 class SceneError(ValueError):
@@ -40,7 +40,7 @@ class Signal:
         s = dict(self.settings)
         if self.kind == "constant":
             return np.full(t.shape, s["value"])
-        if self.kind == "spinup":
+        if self.kind == SPINUP.name:
             _, omega, alpha = kane_spinup(t, s["Omega_s"], s["T_s"])
             return s["scale"] * (alpha if s["derivative"] else omega)
         if self.kind == "sine":
@@ -57,7 +57,7 @@ class Signal:
         s = dict(self.settings)
         if self.kind == "constant":
             return s["value"] * t
-        if self.kind == "spinup":
+        if self.kind == SPINUP.name:
             theta, omega, _ = kane_spinup(t, s["Omega_s"], s["T_s"])
             return s["scale"] * (omega if s["derivative"] else theta)
         if self.kind == "sine":

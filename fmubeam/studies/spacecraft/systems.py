@@ -23,7 +23,7 @@ from fmubeam.fmu.solver import SolverMethod, SolverSettings
 from fmubeam.model.assembly import build_model
 from fmubeam.model.beam import preset
 from fmubeam.model.contract import Model
-from fmubeam.model.hub import HubMotion
+from fmubeam.model.hub import SPINUP, HubMotion
 from fmubeam.model.modes import Modes
 from fmubeam.studies.cosim import Connection, System
 from fmubeam.studies.spacecraft.companions import (
@@ -62,6 +62,9 @@ class AppendageDesign:
         """Inertia of one undeformed appendage about the hub axis (R = 0): ρA L³/3."""
         properties = preset(self.beam)
         return properties.rhoA * properties.L**3 / 3
+
+
+SPINUP_SYSTEM = SPINUP.name  # the spin-up study, named as the hub motion it shows
 
 
 def build_units(
@@ -120,7 +123,7 @@ def spinup_system(
     """A free bus with appendages spun up by a constant external torque."""
     names = appendage_names(appendages)
     return System(
-        name="spinup",
+        name=SPINUP_SYSTEM,
         description="bus with flexible appendages spun up by a constant external torque",
         units={"bus": units["bus"], **{name: units["appendage"] for name in names}},
         connections=bus_appendage_connections(names),
@@ -320,12 +323,12 @@ def three_axis_system(
     )
 
 
-BUILT_IN_SYSTEMS = ("slew", "slew-monolithic", "spinup")
+BUILT_IN_SYSTEMS = ("slew", "slew-monolithic", SPINUP_SYSTEM)
 
 
 def built_in_system(name: str) -> System:
     """A built-in study by name (its units built or taken from the cache)."""
-    if name == "spinup":
+    if name == SPINUP_SYSTEM:
         return spinup_system(build_units(appendages=1), stop_time=10.0)
     units = build_units(appendages=2)
     if name == "slew":

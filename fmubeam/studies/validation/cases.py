@@ -55,11 +55,11 @@ class Case:
 
     @property
     def hub(self) -> HubMotion:
-        from fmubeam.model.hub import HubMotion
+        from fmubeam.model.hub import SPINUP, HubMotion
 
         if self.free:
             return HubMotion(kind="free", J=self.free_hub_J, Omega_s=self.Omega_s, T_s=self.T_s)
-        return HubMotion(kind="spinup", Omega_s=self.Omega_s, T_s=self.T_s)
+        return HubMotion(kind=SPINUP.name, Omega_s=self.Omega_s, T_s=self.T_s)
 
     def torque(self) -> Callable[[float], float] | None:
         """Free hub: the torque that spins the rigid beam and hub along Kane's profile."""
