@@ -14,6 +14,7 @@ API) and ``fmubeam/__main__.py`` stand above every layer. No module is much long
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "fmubeam"
@@ -125,3 +126,13 @@ def test_the_check_sees_a_private_import(tmp_path: Path) -> None:
     assert private_imports({"fmubeam.studies.offender": offender}) == [
         "fmubeam.studies.offender imports fmubeam.runtime.instance._fast"
     ]
+
+
+def test_the_run_loops_neither_branch_on_the_fmi_version_nor_reach_into_an_instance() -> None:
+    """What differs between FMI 2.0 and 3.0 lives in one class per version
+    (fmubeam.runtime.versions); the instance, the run loop and the co-simulation master
+    use the instance's public API."""
+    for name in ("runtime.instance", "runtime.simulate", "studies.cosim.master"):
+        text = MODULES[f"fmubeam.{name}"].read_text(encoding="utf-8")
+        assert "fmi_version ==" not in text, name
+        assert not re.search(r"\bunit\._[a-z]", text), name

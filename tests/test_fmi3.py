@@ -231,6 +231,35 @@ def test_unit_instance_sets_and_gets_elements(base_motion_3d_units) -> None:
         assert values[1] == 2.0 and values[0] != 0.01
 
 
+def test_one_instance_interface_over_a_class_per_version(spinup_units) -> None:
+    """UnitInstance holds an Fmi2Unit or an Fmi3Unit and offers the same fast-loop API for
+    both: reader, writer and stepper for Python loops; raw FMI 2.0 calls for the C loops
+    only where the unit has them."""
+    from fmubeam.runtime.versions import Fmi2Unit, Fmi3Unit
+
+    _, _, units = spinup_units
+    values = {}
+    for version, kind in ((2, Fmi2Unit), (3, Fmi3Unit)):
+        with UnitInstance(units[version]) as unit:
+            assert type(unit.version) is kind and unit.runs_in_c == (version == 2)
+            assert unit.is_fresh
+            unit.start()
+            assert not unit.is_fresh
+            selection = unit.references(["tip.v"])
+            advance, read = unit.stepper(), unit.reader(selection)
+            for k in range(10):
+                assert advance(0.01 * k, 0.01) == 0
+            recorded = np.empty(selection.count)
+            assert read(recorded.ctypes.data) == 0
+            values[version] = recorded[0]
+            if version == 2:
+                assert all(unit.raw_calls())
+            else:
+                with pytest.raises(TypeError, match=r"no FMI 2\.0 calls"):
+                    unit.raw_calls()
+    assert values[2] == pytest.approx(values[3], rel=1e-12, abs=1e-15) and values[2] != 0
+
+
 # -- start values in the resources ---------------------------------------------------
 
 

@@ -10,7 +10,10 @@
 
 The class is a thin layer over FMPy's ``FMU2Slave`` / ``FMU2Model`` and, for an FMI 3.0
 unit, ``FMU3Slave`` / ``FMU3Model`` (available as :attr:`UnitInstance.fmu` for anything it
-does not wrap). What it adds:
+does not wrap), through one version class, :class:`~fmubeam.runtime.versions.Fmi2Unit` or
+:class:`~fmubeam.runtime.versions.Fmi3Unit` (:attr:`UnitInstance.version`), that holds
+what differs between the versions: no method here asks which version it drives. What it
+adds:
 
 - the FMI callbacks, built once, whose logger sends every message of the unit to the
   ``logging`` logger ``fmubeam.unit.<instance name>`` (OK as DEBUG, Warning and Discard as
@@ -21,6 +24,10 @@ does not wrap). What it adds:
   (``fmi2DoStep``, ``fmi2GetReal``, ``fmi2SetReal`` or their FMI 3.0 counterparts) prepared
   once (:class:`Selection`) and called directly, so a communication step costs about a
   microsecond above the unit's own work;
+- a public fast-loop API for run loops and co-simulation masters: :meth:`~UnitInstance.
+  references` (a :class:`Selection`), :meth:`~UnitInstance.reader`, :meth:`~UnitInstance.
+  writer` and :meth:`~UnitInstance.stepper` for loops in Python, :attr:`~UnitInstance.
+  runs_in_c` and :meth:`~UnitInstance.raw_calls` for loops in C;
 - the same names for both FMI versions: the elements of an FMI 3.0 array variable are
   named ``q.v[1]``, ``hub.omega[3]``, as the FMI 2.0 unit names its scalars. Setting some
   elements of an array keeps the others: before initialisation at the values this instance
@@ -31,7 +38,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import functools
 import itertools
 import logging
 import os
@@ -46,16 +52,13 @@ import fmpy
 import numpy as np
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
-    FMU2Model,
-    FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
-from fmpy.fmi3 import FMU3Model, FMU3Slave
 
-from fmubeam.runtime import fmi3
+from fmubeam.runtime.versions import VERSIONS, Fmi2Unit, Fmi3Unit, RawCalls
 
 FmiType = Literal["CoSimulation", "ModelExchange"]
 FMI_TYPES: tuple[str, ...] = ("CoSimulation", "ModelExchange")
@@ -70,15 +73,6 @@ LOG_LEVELS = (
     logging.INFO,
 )
 UNIT_LOGGER = "fmubeam.unit"
-
-# Raw prototypes of the calls made at every communication step (argument checks by ctypes
-# only, no Python wrapper): component, value references, count, values.
-_ARRAY_CALL = ctypes.CFUNCTYPE(
-    ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p
-)
-_DO_STEP = ctypes.CFUNCTYPE(
-    ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
-)
 
 
 class UnitCallError(FMICallException):
@@ -234,7 +228,7 @@ class UnitInstance:
         self.fmi_type: FmiType = fmi_type
         self.name = instance_name
         self._owns_directory = not (self.path / "modelDescription.xml").is_file()
-        self._fmu: FMU2Slave | FMU2Model | FMU3Slave | FMU3Model | None = None
+        self._unit: Fmi2Unit | Fmi3Unit | None = None
         if not self.path.exists():
             raise FileNotFoundError(f"{self.path}: no such unit (a .fmu file or extracted folder)")
         if self._owns_directory:
@@ -257,61 +251,45 @@ class UnitInstance:
                 raise UnitLoadError(f"{self.path.name} does not support {fmi_type}")
             self.interface = interface
             self.fmi_version = 3 if self.model_description.fmiVersion.startswith("3") else 2
-            if self.fmi_version == 3:
-                self.variables = fmi3.scalar_table(self.model_description)
-            else:
-                self.variables = {v.name: v for v in self.model_description.modelVariables}
             self.log = UnitLog(instance_name, keep_log)
-            classes = {2: (FMU2Slave, FMU2Model), 3: (FMU3Slave, FMU3Model)}[self.fmi_version]
-            unit_class = classes[0] if fmi_type == "CoSimulation" else classes[1]
-            self._fmu = unit_class(
+            unit = VERSIONS[self.fmi_version](
+                self.model_description,
+                fmi_type,
                 guid=guid or self.model_description.guid,
                 unzipDirectory=str(self.directory),
                 modelIdentifier=interface.modelIdentifier,
                 instanceName=instance_name,
             )
+            self.variables = unit.variables
             try:
-                if self.fmi_version == 3:
-                    self._fmu.instantiate(loggingOn=logging_on, logMessage=self.log.receive_fmi3)
-                else:
-                    self._fmu.instantiate(callbacks=self.log.callbacks, loggingOn=logging_on)
+                unit.instantiate(self.log, logging_on)
             except Exception as error:
                 reasons = self.log.failures()
-                self._fmu.freeLibrary()
-                self._fmu = None
+                unit.fmu.freeLibrary()
                 raise UnitLoadError(
                     f"{self.path.name}: failed to instantiate"
                     + (f": {' | '.join(reasons)}" if reasons else f" ({error})")
                 ) from error
+            self._unit = unit
         except BaseException:
             if hasattr(self, "log"):
                 self.log.detach()
             self._remove_directory()
             raise
-        library = self._fmu.dll
-        if self.fmi_version == 3:
-            self._calls = {"get": "fmi3GetFloat64", "set": "fmi3SetFloat64", "step": "fmi3DoStep"}
-            prototypes = (fmi3.ARRAY_CALL, fmi3.ARRAY_CALL, fmi3.DO_STEP)
-        else:
-            self._calls = {"get": "fmi2GetReal", "set": "fmi2SetReal", "step": "fmi2DoStep"}
-            prototypes = (_ARRAY_CALL, _ARRAY_CALL, _DO_STEP)
-        self._get_real = prototypes[0]((self._calls["get"], library))
-        self._set_real = prototypes[1]((self._calls["set"], library))
-        self._do_step = (
-            prototypes[2]((self._calls["step"], library)) if fmi_type == "CoSimulation" else None
-        )
-        self._step_results = [ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()]
         self._fresh = True
-        self._initialized = False
-        self._written = self._start_arrays()
 
     # -- facts ---------------------------------------------------------------------------
     @property
-    def fmu(self) -> FMU2Slave | FMU2Model | FMU3Slave | FMU3Model:
-        """FMPy's instance (for calls this class does not wrap)."""
-        if self._fmu is None:
+    def version(self) -> Fmi2Unit | Fmi3Unit:
+        """The FMI 2.0 or 3.0 side of the instance (:mod:`fmubeam.runtime.versions`)."""
+        if self._unit is None:
             raise RuntimeError(f"unit {self.name!r} is closed")
-        return self._fmu
+        return self._unit
+
+    @property
+    def fmu(self):
+        """FMPy's instance (``FMU2Slave``, ``FMU3Slave``, ...: for calls not wrapped here)."""
+        return self.version.fmu
 
     @property
     def component(self) -> int:
@@ -358,11 +336,11 @@ class UnitInstance:
             if variable.type != "Real":
                 raise TypeError(f"{name!r} is a {variable.type} variable, not a Real")
             reference = variable.valueReference
-            element = variable.element if self.fmi_version == 3 else 0
-            if self.fmi_version == 2 or reference not in offsets:
+            element, size = self.version.element(variable)
+            if not self.version.arrays or reference not in offsets:
                 offsets[reference] = count
                 references.append(reference)
-                count += fmi3.variable_size(variable.variable) if self.fmi_version == 3 else 1
+                count += size
             positions.append(offsets[reference] + element)
         array = (ctypes.c_uint * len(references))(*references)
         return Selection(tuple(names), array, count, np.array(positions, dtype=np.intp))
@@ -370,31 +348,54 @@ class UnitInstance:
     def reader(self, selection: Selection) -> Callable[[int], int]:
         """``read(address)``: all ``selection.count`` values into memory at ``address``;
         returns the FMI status."""
-        return self._direct(self._get_real, selection)
+        return self._direct(self.version.get_real, selection)
 
     def writer(self, selection: Selection) -> Callable[[int], int]:
         """``write(address)``: all ``selection.count`` values from memory at ``address``."""
-        return self._direct(self._set_real, selection)
+        return self._direct(self.version.set_real, selection)
 
     def _direct(self, call, selection: Selection) -> Callable[[int], int]:
         """``call`` (the raw get or set) bound to the instance and the selection."""
         component = ctypes.c_void_p(self.component)
         references = ctypes.cast(selection.references, ctypes.c_void_p)
-        count = len(selection.references)
-        if self.fmi_version == 2:
-            return functools.partial(call, component, references, count)
-        values = selection.count
-        return lambda address: call(component, references, count, address, values)
+        return self.version.direct(
+            call, component, references, len(selection.references), selection.count
+        )
 
     def stepper(self) -> Callable[[float, float], int]:
         """``advance(time, step)``: one communication step; returns the FMI status."""
-        if self._do_step is None:
+        if self.version.do_step is None:
             raise RuntimeError(f"unit {self.name!r} is a Model Exchange instance: it cannot step")
-        component, do_step = ctypes.c_void_p(self.component), self._do_step
-        if self.fmi_version == 2:
-            return lambda time, step: do_step(component, time, step, 1)
-        results = [ctypes.addressof(r) for r in self._step_results]  # kept by the instance
-        return lambda time, step: do_step(component, time, step, True, *results)
+        return self.version.stepper(ctypes.c_void_p(self.component))
+
+    @property
+    def runs_in_c(self) -> bool:
+        """Whether the C run loops can drive this unit (they make FMI 2.0 calls)."""
+        return self.version.runs_in_c
+
+    def raw_calls(self) -> RawCalls:
+        """The unit's own DoStep, GetReal and SetReal (FMI 2.0 only, :attr:`runs_in_c`), for
+        a loop in C; :meth:`reader`, :meth:`writer` and :meth:`stepper` serve Python loops."""
+        return self.version.raw_calls()
+
+    @property
+    def is_fresh(self) -> bool:
+        """True until the instance is started or driven (:meth:`mark_used`)."""
+        return self._fresh
+
+    def variable_name(self, name: str) -> str:
+        """The name of the variable that holds ``name`` (an FMI 3.0 array's for an element)."""
+        self.variable(name)
+        return self.version.variable_name(name)
+
+    def grouped_inputs(self, table: np.ndarray) -> np.ndarray:
+        """An input table as FMPy takes it: an FMI 3.0 array as one array column, its
+        elements the table lacks at their start values."""
+        return self.version.grouped_inputs(table, self.variable)
+
+    def by_element(self, result: np.ndarray, names: Sequence[str]) -> np.ndarray:
+        """FMPy's result of this unit with one column per name (an FMI 3.0 array split)."""
+        return self.version.by_element(result, names, self.variable)
 
     def complete_values(self, selection: Selection, values: np.ndarray) -> np.ndarray:
         """All ``selection.count`` values: ``values`` at the selected positions, the others
@@ -404,7 +405,8 @@ class UnitInstance:
         full = np.empty(selection.count)
         start = 0
         for reference in selection.references:
-            current = self._current_values(reference)
+            with self._reported():
+                current = self.version.current_values(reference)
             full[start : start + current.size] = current
             start += current.size
         full[selection.positions] = values
@@ -426,81 +428,21 @@ class UnitInstance:
         if status > WARNING:
             raise UnitCallError(function, status, self.log.failures())
 
-    def _start_arrays(self) -> dict[int, np.ndarray]:
-        """The start values of every FMI 3.0 array variable, by value reference."""
-        if self.fmi_version == 2:
-            return {}
-        return {
-            v.valueReference: fmi3.start_array(v)
-            for v in self.model_description.modelVariables
-            if v.shape and v.type == "Float64"
-        }
-
-    def _current_values(self, reference: int) -> np.ndarray:
-        """Every value of the FMI 3.0 variable ``reference``: read from the unit once it is
-        initialised, before that as this instance set them."""
-        if not self._initialized and reference in self._written:
-            return self._written[reference].copy()
-        size = self._written[reference].size if reference in self._written else 1
-        with self._reported():
-            return np.array(self.fmu.getFloat64([reference], nValues=size))
-
     def set(self, values: Mapping[str, float | int | bool]) -> None:
-        """Set variables by name (Real, Integer or Boolean)."""
-        if self.fmi_version == 3:
-            self._set_fmi3(values)
-            return
+        """Set variables by name (Real, Integer or Boolean; an FMI 3.0 array's elements not
+        named keep their values)."""
         with self._reported():
-            for name, value in values.items():
-                variable = self.variable(name)
-                reference = [variable.valueReference]
-                if variable.type in ("Integer", "Enumeration"):
-                    self.fmu.setInteger(reference, [int(value)])
-                elif variable.type == "Boolean":
-                    self.fmu.setBoolean(reference, [bool(value)])
-                else:
-                    self.fmu.setReal(reference, [float(value)])
-
-    def _set_fmi3(self, values: Mapping[str, float | int | bool]) -> None:
-        """Set by name: each FMI 3.0 variable once, the elements not named kept."""
-        arrays: dict[int, np.ndarray] = {}
-        with self._reported():
-            for name, value in values.items():
-                scalar = self.variable(name)
-                reference = scalar.valueReference
-                if scalar.variable.shape:
-                    if reference not in arrays:
-                        arrays[reference] = self._current_values(reference)
-                    arrays[reference][scalar.element] = float(value)
-                elif scalar.type == "Integer":
-                    self.fmu.setInt32([reference], [int(value)])
-                elif scalar.type == "Boolean":
-                    self.fmu.setBoolean([reference], [bool(value)])
-                else:
-                    self.fmu.setFloat64([reference], [float(value)])
-            for reference, array in arrays.items():
-                self.fmu.setFloat64([reference], array.tolist())
-                self._written[reference] = array
+            self.version.set(values, self.variable)
 
     @property
     def call_names(self) -> dict[str, str]:
         """The FMI functions behind ``get``, ``set`` and ``step`` (for messages)."""
-        return dict(self._calls)
+        return dict(self.version.call_names)
 
     def variable_values(self, values: Mapping[str, float]) -> dict[str, object]:
         """``values`` by name as FMPy sets them: an FMI 3.0 array as one list of all its
         elements (the others at their start values)."""
-        if self.fmi_version == 2:
-            return dict(values)
-        grouped: dict[str, object] = {}
-        for name, value in values.items():
-            scalar = self.variable(name)
-            if not scalar.variable.shape:
-                grouped[scalar.variable.name] = value
-                continue
-            array = grouped.setdefault(scalar.variable.name, fmi3.start_array(scalar.variable))
-            array[scalar.element] = float(value)
-        return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in grouped.items()}
+        return self.version.variable_values(values, self.variable)
 
     def get(self, names: Sequence[str]) -> np.ndarray:
         """Values of Real variables by name, in order."""
@@ -509,35 +451,22 @@ class UnitInstance:
             self.get_into(self.references(names), values)
         return values
 
-    def _transfer(self, call, selection: Selection, address: int) -> int:
-        """One direct get or set call of all the selection's values at ``address``."""
-        references = selection.references
-        if self.fmi_version == 2:
-            return call(self.component, references, len(references), address)
-        return call(self.component, references, len(references), address, selection.count)
-
     def get_into(self, selection: Selection, values: np.ndarray) -> None:
         """Read Real variables straight into ``values`` (float64, C-contiguous)."""
         target = values if selection.complete else np.empty(selection.count)
-        status = self._transfer(self._get_real, selection, target.ctypes.data)
+        status = self.reader(selection)(target.ctypes.data)
         if status > WARNING:
-            self.check(self._calls["get"], status)
+            self.check(self.version.call_names["get"], status)
         if not selection.complete:
             values[:] = target[selection.positions]
 
     def set_from(self, selection: Selection, values: np.ndarray) -> None:
         """Set Real variables straight from ``values`` (float64, C-contiguous)."""
         source = values if selection.complete else self.complete_values(selection, values)
-        status = self._transfer(self._set_real, selection, source.ctypes.data)
+        status = self.writer(selection)(source.ctypes.data)
         if status > WARNING:
-            self.check(self._calls["set"], status)
-        if self.fmi_version == 3 and not self._initialized:
-            start = 0
-            for reference in selection.references:
-                size = self._written[reference].size if reference in self._written else 1
-                if reference in self._written:
-                    self._written[reference] = np.array(source[start : start + size])
-                start += size
+            self.check(self.version.call_names["set"], status)
+        self.version.note_written(selection, source)
 
     def start(
         self,
@@ -557,43 +486,40 @@ class UnitInstance:
             self.reset()
         self._fresh = False
         self.log.clear()
-        if self.fmi_version == 3:
-            self.set(dict(start_values or {}))
-            with self._reported():
-                self.fmu.enterInitializationMode(
-                    tolerance=tolerance, startTime=start_time, stopTime=stop_time
-                )
-                self.fmu.exitInitializationMode()
-        else:
-            with self._reported():
-                self.fmu.setupExperiment(
-                    tolerance=tolerance, startTime=start_time, stopTime=stop_time
-                )
-            self.set(dict(start_values or {}))
-            with self._reported():
-                self.fmu.enterInitializationMode()
-                self.fmu.exitInitializationMode()
-        self._initialized = True
+        with self._reported():
+            self.version.start(
+                lambda: self.version.set(dict(start_values or {}), self.variable),
+                start_time,
+                tolerance,
+                stop_time,
+            )
+        self.version.initialized = True
 
     def step(self, time: float, step: float) -> None:
         """One Co-Simulation step from ``time`` (raises UnitCallError if it fails)."""
         status = self.stepper()(time, step)
         if status > WARNING:
-            self.check(self._calls["step"], status)
+            self.check(self.version.call_names["step"], status)
 
     def reset(self) -> None:
         """Back to the state right after instantiation."""
         with self._reported():
             self.fmu.reset()
         self._fresh = True
-        self._initialized = False
-        self._written = self._start_arrays()
+        self.version.reset_written()
+
+    def reset_if_used(self) -> None:
+        """:meth:`reset` unless the instance is fresh; then mark it used (for a caller, such
+        as FMPy's ``simulate_fmu``, that drives the instance itself)."""
+        if not self._fresh:
+            self.reset()
+        self.mark_used()
 
     def mark_used(self, initialized: bool = True) -> None:
         """Record that a caller drove the instance itself, so :meth:`start` resets first
         (``initialized``: the caller took it past initialisation)."""
         self._fresh = False
-        self._initialized = initialized
+        self.version.initialized = initialized
 
     def terminate(self) -> None:
         with self._reported():
@@ -602,32 +528,24 @@ class UnitInstance:
     def save_state(self):
         """A copy of the instance's whole state (free it with :meth:`free_state`)."""
         with self._reported():
-            if self.fmi_version == 3:
-                return self.fmu.getFMUState()
-            return self.fmu.getFMUstate()
+            return self.version.save_state()
 
     def restore_state(self, state) -> None:
         with self._reported():
-            if self.fmi_version == 3:
-                self.fmu.setFMUState(state)
-            else:
-                self.fmu.setFMUstate(state)
+            self.version.restore_state(state)
 
     def free_state(self, state) -> None:
         with self._reported():
-            if self.fmi_version == 3:
-                self.fmu.freeFMUState(state)
-            else:
-                self.fmu.freeFMUstate(state)
+            self.version.free_state(state)
 
     # -- lifetime ------------------------------------------------------------------------
     def close(self) -> None:
         """Free the instance and delete the extracted files (an extracted folder stays)."""
-        if self._fmu is not None:
-            fmu, self._fmu = self._fmu, None
-            self._get_real = self._set_real = self._do_step = None
+        if self._unit is not None:
+            unit, self._unit = self._unit, None
+            unit.unbind()
             with contextlib.suppress(Exception):
-                fmu.freeInstance()
+                unit.fmu.freeInstance()
             self.log.detach()
         self._remove_directory()
 

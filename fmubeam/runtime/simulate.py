@@ -35,7 +35,6 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 from fmpy.util import auto_interval
 
-from fmubeam.runtime.fmi3 import start_array
 from fmubeam.runtime.instance import FmiType, UnitCallError, UnitInstance
 from fmubeam.runtime.stepper import FAILED_CALLS, function_address, stepper
 from fmubeam.runtime.timegrid import time_grid
@@ -147,10 +146,10 @@ def run_cosimulation(
     status = read(address)
     if status > 1:
         unit.check(calls["get"], status)
-    kernel = stepper() if unit.fmi_version == 2 else None  # the C loop makes FMI 2.0 calls
+    kernel = stepper() if unit.runs_in_c else None
     if kernel is not None:
         failed_step, failed_call = ctypes.c_long(), ctypes.c_int()
-        functions = [function_address(f) for f in (unit._do_step, unit._get_real, unit._set_real)]
+        functions = [function_address(f) for f in unit.raw_calls()]
         component = ctypes.c_void_p(unit.component)
         outputs_at = ctypes.cast(output_selection.references, ctypes.c_void_p)
         inputs_at = ctypes.cast(input_selection.references, ctypes.c_void_p)
@@ -325,11 +324,9 @@ def _simulate_model_exchange(
     """FMPy integrates the instance (its CVode), after a reset if it was used. FMPy names an
     FMI 3.0 array as a whole: the names, start values and inputs are given to it so, and
     its result is returned element by element."""
-    if not unit._fresh:
-        unit.reset()
-    unit.mark_used()
+    unit.reset_if_used()
     unit.log.clear()
-    variables = list(dict.fromkeys(_variable_name(unit, name) for name in names))
+    variables = list(dict.fromkeys(unit.variable_name(name) for name in names))
     try:
         result = fmpy.simulate_fmu(
             str(unit.directory),
@@ -340,7 +337,7 @@ def _simulate_model_exchange(
             relative_tolerance=tolerance,
             fmi_type="ModelExchange",
             start_values=unit.variable_values(start_values),
-            input=None if input is None else _grouped_inputs(unit, input),
+            input=None if input is None else unit.grouped_inputs(input),
             output=variables,
             model_description=unit.model_description,
             fmu_instance=unit.fmu,
@@ -349,43 +346,4 @@ def _simulate_model_exchange(
         raise
     except FMICallException as error:
         raise UnitCallError(error.function, error.status, unit.log.failures()) from error
-    result = np.asarray(result)
-    if unit.fmi_version == 2:
-        return result
-    columns = np.empty(result.size, dtype=[("time", float)] + [(name, float) for name in names])
-    columns["time"] = result["time"]
-    for name in names:
-        scalar = unit.variable(name)
-        field = result[scalar.variable.name]
-        columns[name] = field[:, scalar.element] if field.ndim == 2 else field
-    return columns
-
-
-def _variable_name(unit: UnitInstance, name: str) -> str:
-    """The name of the variable that holds ``name`` (an FMI 3.0 array's for an element)."""
-    return unit.variable(name).variable.name if unit.fmi_version == 3 else name
-
-
-def _grouped_inputs(unit: UnitInstance, table: np.ndarray) -> np.ndarray:
-    """An input table with one column per variable: an FMI 3.0 array as an array column,
-    its elements the table lacks at their start values."""
-    if unit.fmi_version == 2:
-        return table
-    groups: dict[str, list[str]] = {}
-    for name in table.dtype.names[1:]:
-        groups.setdefault(_variable_name(unit, name), []).append(name)
-    shapes = {name: unit.variable(names[0]).variable.shape for name, names in groups.items()}
-    fields = [("time", float)] + [
-        (name, float, shapes[name]) if shapes[name] else (name, float) for name in groups
-    ]
-    grouped = np.empty(table.size, dtype=fields)
-    grouped["time"] = table["time"]
-    for variable, names in groups.items():
-        if not shapes[variable]:
-            grouped[variable] = table[names[0]]
-            continue
-        values = np.tile(start_array(unit.variable(names[0]).variable), (table.size, 1))
-        for name in names:
-            values[:, unit.variable(name).element] = table[name]
-        grouped[variable] = values
-    return grouped
+    return unit.by_element(np.asarray(result), names)

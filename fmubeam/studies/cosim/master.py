@@ -113,7 +113,10 @@ class _StepPlan:
         unit = self.unit
         self.component = ctypes.c_void_p(unit.component)
         self.calls = unit.call_names
-        self.set_real, self.get_real, self.do_step = unit._set_real, unit._get_real, unit._do_step
+        # the unit's own functions, for the C loop (None: a unit it cannot drive)
+        self.do_step, self.get_real, self.set_real = (
+            unit.raw_calls() if unit.runs_in_c else (None, None, None)
+        )
         self.inputs = len(self.pairs)
         # addresses as integers: ctypes converts them faster than array objects
         self.inputs_at = ctypes.addressof(self.input_selection.references)
@@ -414,8 +417,8 @@ class CoSimulation:
         record_row(0)
         linear = extrapolation == "linear"
         explicit = method != "iterative" and not consistent_outputs
-        fmi2 = all(unit.fmi_version == 2 for unit in self.units.values())  # the C loop's calls
-        kernel = stepper() if explicit and progress is None and fmi2 else None
+        in_c = all(unit.runs_in_c for unit in self.units.values())  # the C loop's calls
+        kernel = stepper() if explicit and progress is None and in_c else None
         if kernel is not None:
             before = self.statistics.macro_steps
             try:
