@@ -16,7 +16,7 @@ stiff ones for the strain basis (Radau). For comparison the modal DF-1 models as
 (4 complete-basis axial modes as states) at n = 4, and ``exact`` at n = 4, 6, 8 with its
 stretch condensed (``axial_field = "quasi_static"``: algebraic unknowns, DOPRI5).
 
-    python benchmarks/accuracy.py [--quick] [--formulations ...] [--modes 2 4 ...]
+    python -m benchmarks accuracy [--quick] [--formulations ...] [--modes 2 4 ...]
 
 writes benchmarks/results/accuracy.csv, docs/accuracy.md (tables) and
 docs/accuracy.png (figure). The full grid builds about 70 units.
@@ -35,6 +35,8 @@ from itertools import product
 from pathlib import Path
 
 import matplotlib
+
+from benchmarks.outputs import DOCS_DIR, RESULTS_DIR, csv_rows
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -562,8 +564,8 @@ def main() -> None:
     parser.add_argument("--formulations", nargs="+", default=list(DEFAULT_KEYS))
     parser.add_argument("--modes", nargs="+", type=int, default=None)
     parser.add_argument("--cache", default=None, help="unit cache (default $FMUBEAM_CACHE)")
-    parser.add_argument("--csv", type=Path, default=ROOT / "benchmarks/results/accuracy.csv")
-    parser.add_argument("--docs", type=Path, default=ROOT / "docs")
+    parser.add_argument("--csv", type=Path, default=RESULTS_DIR / "accuracy.csv")
+    parser.add_argument("--docs", type=Path, default=DOCS_DIR)
     parser.add_argument(
         "--no-extras", action="store_true", help="only the error grid (extras kept from before)"
     )
@@ -579,7 +581,7 @@ def main() -> None:
     rows: list[Row] = []
     if args.csv.exists():  # resume: keep what was measured
         with args.csv.open() as handle:
-            for record in csv.DictReader(handle):
+            for record in csv_rows(handle):
                 rows.append(Row(**{k: _parse(k, v) for k, v in record.items()}))
     done = {(r.formulation, r.variant, r.inplane, r.axial) for r in rows}
     grid = [] if args.only_extras else variants(args.formulations, modes, not args.no_variants)

@@ -4,8 +4,8 @@ process pool, on a local Dask cluster and on a Dask cluster of a scheduler and t
 processes on 127.0.0.1, each worker in its own empty folder and unit cache, which get the
 unit as bytes (``fmubeam.studies.batch.loopback``).
 
-    python benchmarks/batch.py            # a few minutes on 2 cores
-    python benchmarks/batch.py --quick    # a smaller sweep, to check the script
+    python -m benchmarks batch            # a few minutes on 2 cores
+    python -m benchmarks batch --quick    # a smaller sweep, to check the script
 
 Writes benchmarks/results/batch.csv (every measurement), batch_sweep.csv (the 1000-run
 table), batch_sweep.png (peak tip deflection against Ω_s, one line per T_s) and
@@ -27,6 +27,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
+from benchmarks.outputs import RESULTS_DIR
 from fmubeam.studies.batch import (
     RunSettings,
     UnitSession,
@@ -37,7 +38,7 @@ from fmubeam.studies.batch import (
 )
 from fmubeam.studies.batch.loopback import loopback_cluster
 
-RESULTS = Path(__file__).parent / "results"
+RESULTS = RESULTS_DIR  # benchmarks.outputs: untracked unless --update-results
 STOP = 30.0
 OUTPUTS = ["tip.u", "tip.v", "hub.omega", "hub.torque"]
 

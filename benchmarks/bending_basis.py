@@ -14,7 +14,7 @@ last two replaced by the static deflections under a uniform and a linear load
 (v = ∫∫ P_{k−1}, spectral). The highest Ritz frequency of each basis (non-rotating, in
 units of √(EI/ρAL⁴)) says how stiff an explicit integrator finds it.
 
-    python benchmarks/bending_basis.py
+    python -m benchmarks bending_basis
 """
 
 from __future__ import annotations

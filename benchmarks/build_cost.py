@@ -1,8 +1,8 @@
 """What a unit's build costs against the instruction count of its equations.
 
-    python benchmarks/build_cost.py                 # the table below, about 25 min of CPU
-    python benchmarks/build_cost.py --quick         # up to 12 modes, about 5 min of CPU
-    python benchmarks/build_cost.py --fit-only      # refit results/build_cost.csv
+    python -m benchmarks build_cost                 # the table below, about 25 min of CPU
+    python -m benchmarks build_cost --quick         # up to 12 modes, about 5 min of CPU
+    python -m benchmarks build_cost --fit-only      # refit results/build_cost.csv
 
 Each row is measured in a fresh process: the instructions that fmubeam.fmu.cost counts,
 the CPU time and peak memory of generating the unit's sources (generate_unit_sources:
@@ -31,7 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-RESULTS = Path(__file__).parent / "results"
+from benchmarks.outputs import RESULTS_DIR, ROOT, csv_rows
+
+RESULTS = RESULTS_DIR  # benchmarks.outputs: untracked unless --update-results
 CSV = RESULTS / "build_cost.csv"
 QUICK = [("kane", n) for n in (2, 4, 8, 12)] + [("nonlinear", n) for n in (4, 8, 10, 12)]
 FULL = QUICK + [("kane", n) for n in (16, 20, 24, 30, 40)]
@@ -97,7 +99,7 @@ def read_rows() -> list[dict]:
     if not CSV.exists():
         return []
     with CSV.open(newline="") as handle:
-        rows = list(csv.DictReader(handle))
+        rows = list(csv_rows(handle))
     for row in rows:
         row["modes"], row["instructions"] = int(row["modes"]), int(row["instructions"])
     return rows
@@ -153,8 +155,9 @@ def main() -> None:
             if (formulation, modes) in done:
                 continue
             output = subprocess.run(
-                [sys.executable, __file__, "--row", formulation, str(modes), str(int(compile_it))],
-                check=True, capture_output=True, text=True,
+                [sys.executable, "-m", "benchmarks.build_cost", "--row", formulation,
+                 str(modes), str(int(compile_it))],
+                check=True, capture_output=True, text=True, cwd=ROOT,
             ).stdout  # fmt: skip
             row = json.loads(output.strip().splitlines()[-1])
             print(row, flush=True)

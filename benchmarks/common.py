@@ -28,6 +28,7 @@ import casadi as ca
 import fmpy
 import numpy as np
 
+from benchmarks.outputs import RESULTS_DIR, source
 from fmubeam.fmu import build_fmu, default_cache_dir, fmi_headers_dir
 from fmubeam.fmu.solver import SolverMethod, SolverSettings
 from fmubeam.model.assembly import build_model
@@ -39,7 +40,6 @@ from fmubeam.runtime.simulate import UnitRunner
 from fmubeam.studies.reference import simulate_reference
 
 BENCHMARKS_DIR = Path(__file__).resolve().parent
-RESULTS_DIR = BENCHMARKS_DIR / "results"
 
 METHOD_NAMES = {
     SolverMethod.RK4: "RK4",
@@ -403,9 +403,10 @@ def reference_tip(omega_s: float, stop_time: float = 30.0) -> tuple[np.ndarray, 
     16 elements / 10 ms whose peak error is about 1e-5 relative.
     """
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
-    path = RESULTS_DIR / f"reference_kane_Omega{omega_s:g}.csv"
+    path = source(f"reference_kane_Omega{omega_s:g}.csv")
     if path.exists():
-        data = np.loadtxt(path, delimiter=",", skiprows=1)
+        rows = [line for line in path.open() if line[:1].isdigit() or line[:1] in "+-."]
+        data = np.loadtxt(rows, delimiter=",", ndmin=2)
         if data[-1, 0] >= stop_time - 1e-9:
             keep = data[:, 0] <= stop_time + 1e-9
             return data[keep, 0], data[keep, 1]
@@ -418,7 +419,7 @@ def reference_tip(omega_s: float, stop_time: float = 30.0) -> tuple[np.ndarray, 
         output_interval=0.01,
     )
     np.savetxt(
-        path,
+        RESULTS_DIR / f"reference_kane_Omega{omega_s:g}.csv",
         np.column_stack([result.t, result.tip_v, result.tip_u]),
         delimiter=",",
         header="time,tip_v,tip_u",

@@ -10,8 +10,8 @@ unit's largest (an unstable coupling grows without bound; a stable but coarse on
 merely inaccurate, e.g. out of phase). It is *accurate* when the bus-rate error stays
 below 1 % of the rate range.
 
-    python benchmarks/cosim_stability.py           # the full map
-    python benchmarks/cosim_stability.py --quick   # three ratios
+    python -m benchmarks cosim_stability           # the full map
+    python -m benchmarks cosim_stability --quick   # three ratios
 
 Writes benchmarks/results/cosim_stability.csv, cosim_stability.md, cosim_stability.png.
 """
@@ -26,6 +26,8 @@ from pathlib import Path
 
 import matplotlib
 
+from benchmarks.outputs import RESULTS_DIR
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
@@ -34,7 +36,7 @@ from fmubeam.runtime.simulate import simulate
 from fmubeam.studies import spacecraft
 from fmubeam.studies.cosim import CoSimulation, CoSimulationError
 
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = RESULTS_DIR  # benchmarks.outputs: untracked unless --update-results
 RATIOS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0)
 QUICK_RATIOS = (0.3, 3.0, 30.0)
 STEPS = (1.0, 0.5, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)

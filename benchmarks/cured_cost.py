@@ -17,7 +17,7 @@ calls) or expanded to straight-line SX code (the mechanics only, or with a conde
 field the whole right-hand side and outputs); the number of mass points; the
 condensation's axial-rate pass; the compiler's -O2 or -O3.
 
-    python benchmarks/cured_cost.py [--quick] [--csv PATH]
+    python -m benchmarks cured_cost [--quick] [--csv PATH]
 
 writes benchmarks/results/cured_cost_levers.csv (``--quick``: cured_cost_default.csv) and
 prints the tables of benchmarks/README.md.
@@ -39,6 +39,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from benchmarks.outputs import RESULTS_DIR
 from fmubeam.fmu import build as fmu_build
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.cost import BuildTooLargeError
@@ -346,7 +347,7 @@ def main() -> None:
     parser.add_argument("--csv", type=Path, default=None, help="default: see above")
     args = parser.parse_args()
     name = "cured_cost_default.csv" if args.quick else "cured_cost_levers.csv"
-    args.csv = args.csv or ROOT / "benchmarks/results" / name
+    args.csv = args.csv or RESULTS_DIR / name
     measure_grid(grid(args.quick), args.csv)
 
 

@@ -17,7 +17,7 @@ bending functions and 3 axial strain functions:
 - 12 mass points (the rule before: twice the functions, at least 12) or the functions + 4
   (at least 8).
 
-    python benchmarks/exact_cost.py [--csv PATH]
+    python -m benchmarks exact_cost [--csv PATH]
 
 writes benchmarks/results/exact_cost.csv and prints the table of benchmarks/README.md.
 """
@@ -25,13 +25,10 @@ writes benchmarks/results/exact_cost.csv and prints the table of benchmarks/READ
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from cured_cost import ROOT, Variant, measure_grid
-
+from benchmarks.cured_cost import Variant, measure_grid
+from benchmarks.outputs import RESULTS_DIR
 from fmubeam.model.modes import Modes
 
 VARIANTS = (
@@ -56,7 +53,7 @@ def grid() -> list[tuple[str, Modes, Variant, bool]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--csv", type=Path, default=ROOT / "benchmarks/results/exact_cost.csv")
+    parser.add_argument("--csv", type=Path, default=RESULTS_DIR / "exact_cost.csv")
     args = parser.parse_args()
     measure_grid(grid(), args.csv)
 

@@ -1,7 +1,7 @@
 """What a communication step costs through an FMI 2.0 and an FMI 3.0 unit of one model.
 
-    python benchmarks/fmi_versions.py            # about a minute on 2 cores
-    python benchmarks/fmi_versions.py --steps 10000 --repeats 2   # to check the script
+    python -m benchmarks fmi_versions            # about a minute on 2 cores
+    python -m benchmarks fmi_versions --steps 10000 --repeats 2   # to check the script
 
 The same model (x' = -a x, one state, so that the FMI layer rather than the model
 dominates; and Kane's spin-up beam with 2 in-plane and 1 axial mode) is built as both

@@ -1,8 +1,8 @@
 """Build and run cost of the units: cold and cached builds, run time, per-step overhead.
 
-    python benchmarks/fmu_build.py            # every formulation, 2, 4 and 10 bending modes
-    python benchmarks/fmu_build.py --quick    # three formulations, 2 and 4 modes
-    python benchmarks/fmu_build.py --options  # -O1/-O2 and derivative code on a few units
+    python -m benchmarks fmu_build            # every formulation, 2, 4 and 10 bending modes
+    python -m benchmarks fmu_build --quick    # three formulations, 2 and 4 modes
+    python -m benchmarks fmu_build --options  # -O1/-O2 and derivative code on a few units
 
 Build times are the wall time and the CPU time (this process and the compilers it ran:
 what one core spends) of ``build_fmu`` into an empty cache; the cached build is a second
@@ -32,6 +32,8 @@ from pathlib import Path
 import fmpy
 import matplotlib
 
+from benchmarks.outputs import RESULTS_DIR
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
@@ -43,7 +45,7 @@ from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
 from fmubeam.runtime.simulate import UnitRunner
 
-RESULTS = Path(__file__).parent / "results"
+RESULTS = RESULTS_DIR  # benchmarks.outputs: untracked unless --update-results
 RADAU = SolverSettings(method=SolverMethod.RADAU5, rtol=1e-8, atol=1e-8)
 
 DRIVER = r"""
@@ -240,12 +242,8 @@ OPTION_UNITS = (("kane", 4, 1), ("nonlinear", 4, 4), ("hanagud_sarkar", 10, 3))
 
 def compare_options() -> None:
     """Compile time and C run time at -O1 and -O2, with and without derivative code."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).parent))
-    from common import CUnit
-
     import fmubeam.fmu.build as build
+    from benchmarks.common import CUnit
 
     rows = []
     for key, count, axial in OPTION_UNITS:

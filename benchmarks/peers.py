@@ -1,11 +1,11 @@
 """Every way of running the spin-up cases, side by side at equal error against the reference.
 
-    python benchmarks/peers.py                 # the four cases, targets 1e-3, 1e-4, 1e-5 m
-    python benchmarks/peers.py --quick         # Wu & Haug at 4 rad/s, two mode counts
-    python benchmarks/peers.py --no-exudyn     # without the finite-element peer
-    python benchmarks/peers.py --formulations exact vigneron   # some formulations only
-    python benchmarks/peers.py --targets 1e-5  # one target error only
-    python benchmarks/peers.py --cases kane_4 wu_haug_4   # some cases only
+    python -m benchmarks peers                 # the four cases, targets 1e-3, 1e-4, 1e-5 m
+    python -m benchmarks peers --quick         # Wu & Haug at 4 rad/s, two mode counts
+    python -m benchmarks peers --no-exudyn     # without the finite-element peer
+    python -m benchmarks peers --formulations exact vigneron   # some formulations only
+    python -m benchmarks peers --targets 1e-5  # one target error only
+    python -m benchmarks peers --cases kane_4 wu_haug_4   # some cases only
 
 For each case (Wu & Haug's and Kane's beams spun up to 4 and 10 rad/s in 15 s, 30 s, tip
 every 10 ms) and each target error (largest |tip.v − reference| over the run, against the
@@ -24,7 +24,7 @@ estimated error ≤ 1e-8 m):
 - CasADi's CVODES and SciPy's ``solve_ivp`` (Radau, LSODA) on the equations of that unit
   (the same model, set up as in ``benchmarks/common.py``), the cheapest tolerance of a
   ladder within the target;
-- Exudyn with ANCF cable elements (``benchmarks/peers/exudyn_ancf.run_exudyn``) at the
+- Exudyn with ANCF cable elements (``benchmarks/peer_codes/exudyn_ancf.run_exudyn``) at the
   cheapest elements and step its own study found within the target
   (``results/exudyn_cheapest.csv``), run again here.
 
@@ -43,15 +43,13 @@ import csv
 import itertools
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-
 import fmpy
 import numpy as np
-from common import (
+
+from benchmarks.common import (
     RESULTS_DIR,
     CUnit,
     best_time,
@@ -59,7 +57,7 @@ from common import (
     max_error,
     solve_ivp_timer,
 )
-
+from benchmarks.outputs import csv_rows, source
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.defaults import choose_solver
 from fmubeam.fmu.solver import BY_NAME, SolverMethod, SolverSettings
@@ -231,11 +229,11 @@ def exudyn_row(case: str, target: float) -> dict | None:
     """The finite-element peer at the cheapest settings its own study found within
     ``target`` (``results/exudyn_cheapest.csv``: a setting found for a stricter target
     meets a looser one too), run again here."""
-    from peers.exudyn_ancf import measure, reference_tip, tip_errors
+    from benchmarks.peer_codes.exudyn_ancf import measure, reference_tip, tip_errors
 
-    with (RESULTS_DIR / "exudyn_cheapest.csv").open() as stream:
+    with source("exudyn_cheapest.csv").open() as stream:
         known = [
-            row for row in csv.DictReader(stream)
+            row for row in csv_rows(stream)
             if row["case"] == case and row["status"] == "ok"
             and float(row["error_tip_v"]) <= target
         ]  # fmt: skip

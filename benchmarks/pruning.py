@@ -7,23 +7,19 @@ keeps the planar in-plane dynamics and computes the spin profile inside. The unp
 many out-of-plane modes as in-plane ones, every output and every parameter symbolic; it
 is driven with Kane's profile as inputs, so both compute the same tip deflection.
 
-    python benchmarks/pruning.py [--quick]
+    python -m benchmarks pruning [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from common import RESULTS_DIR, CUnit, solver_start_values, write_markdown_table
-
+from benchmarks.common import RESULTS_DIR, CUnit, solver_start_values, write_markdown_table
 from fmubeam.fmu import build_fmu, default_cache_dir
 from fmubeam.model.assembly import build_model, unpruned_model
 from fmubeam.model.hub import HubMotion, kane_spinup

@@ -6,7 +6,7 @@ dt = 0.01 s; steps 0.04, 0.02 and 0.01 s on 128 elements; Radau IIA of order 5),
 every run as it finishes, writes ``<case>.npz`` and ends with the table of estimated
 errors published in docs/reference.md. About 2.5 minutes of CPU per case.
 
-    python benchmarks/reference_data.py [--cases kane_4 wu_haug_10] [--output DIR]
+    python -m benchmarks reference_data [--cases kane_4 wu_haug_10] [--output DIR]
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import sys
 import time
 from pathlib import Path
 
+from benchmarks.outputs import DATA_DIR as OUTPUT_DATA_DIR
 from fmubeam.studies.reference import converged, refinement_study
 from fmubeam.studies.reference.converged import (
     CASES,
@@ -96,11 +97,16 @@ def table_row(case: str, path: Path) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cases", nargs="+", default=list(CASES), help="case names")
-    parser.add_argument("--output", type=Path, default=DATA_DIR, help="directory of the .npz")
+    parser.add_argument(
+        "--output",
+        type=Path,
+        default=OUTPUT_DATA_DIR,
+        help="directory of the .npz (default: the package's data with --update-results)",
+    )
     arguments = parser.parse_args()
     for case in arguments.cases:
         converged_case(case)  # unknown names fail before any run
-    command = "python benchmarks/reference_data.py " + " ".join(sys.argv[1:])
+    command = "python -m benchmarks reference_data " + " ".join(sys.argv[1:])
     paths = {}
     for case in arguments.cases:
         spec = CASES[case]

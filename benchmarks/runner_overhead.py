@@ -1,7 +1,7 @@
 """What fmubeam's own runners cost per communication step above the pure C loop.
 
-    python benchmarks/runner_overhead.py            # 30 s runs, output every 10 ms
-    python benchmarks/runner_overhead.py --quick    # 10 s runs
+    python -m benchmarks runner_overhead            # 30 s runs, output every 10 ms
+    python -m benchmarks runner_overhead --quick    # 10 s runs
 
 The same unit (Kane's beam, ``vigneron``, 4 in-plane modes, RK4 with one substep per
 10 ms: a cheap step, so that the runner's own cost shows) is run
@@ -29,15 +29,11 @@ import argparse
 import csv
 import math
 import os
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).parent))
 
 import numpy as np
-from common import RESULTS_DIR, CUnit
 
+from benchmarks.common import RESULTS_DIR, CUnit
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.solver import SolverMethod, SolverSettings
 from fmubeam.model.assembly import build_model

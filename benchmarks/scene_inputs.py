@@ -12,7 +12,7 @@ continuous torque; estimated errors below 1e-8). Three ways to give the unit the
 - ``unit's own drive``: the unit computes the torque itself from its parameters at every
   solver stage (``[hub] drive = "spinup"``, what the shipped scene uses).
 
-    python benchmarks/scene_inputs.py        # writes benchmarks/results/scene_inputs.md
+    python -m benchmarks scene_inputs        # writes benchmarks/results/scene_inputs.md
 
 The errors are the largest differences over the run (hub rate and tip deflection), and
 the hub-angle difference at 30 s.
@@ -26,6 +26,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from benchmarks.outputs import RESULTS_DIR
 from fmubeam.fmu import build_fmu
 from fmubeam.runtime.simulate import simulate
 from fmubeam.runtime.timegrid import time_grid
@@ -33,7 +34,7 @@ from fmubeam.studies import metrics
 from fmubeam.studies.reference import load_converged
 from fmubeam.studies.scenes import Signal, load_scene
 
-RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+RESULTS = str(RESULTS_DIR)  # benchmarks.outputs: untracked unless --update-results
 
 
 def main() -> None:

@@ -1,8 +1,8 @@
 """What the default solver of a unit rests on: each solver's cost and accuracy per unit.
 
-    python benchmarks/solver_defaults.py           # kane_spinup and wu_haug_spinup, 4 and 10 modes
-    python benchmarks/solver_defaults.py --quick   # kane_spinup, 4 modes
-    python benchmarks/solver_defaults.py --formulations exact   # these again, the rest kept
+    python -m benchmarks solver_defaults           # kane_spinup and wu_haug_spinup, 4 and 10 modes
+    python -m benchmarks solver_defaults --quick   # kane_spinup, 4 modes
+    python -m benchmarks solver_defaults --formulations exact   # these again, the rest kept
 
 For every formulation of the shipped spin-up scenes (their beams, hub motions and axial
 modes; 4 and 10 in-plane modes), the largest |eigenvalue| of the linearisation that
@@ -26,15 +26,11 @@ import csv
 import dataclasses
 import math
 import os
-import sys
 import time
 from collections.abc import Sequence
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from common import RESULTS_DIR, CUnit
-
+from benchmarks.common import RESULTS_DIR, CUnit
+from benchmarks.outputs import csv_rows, source
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.defaults import RK4_STABLE, choose_solver, largest_eigenvalue
 from fmubeam.fmu.solver import SolverMethod, SolverSettings
@@ -152,9 +148,9 @@ def main() -> None:
     )
     args = parser.parse_args()
     if args.report:
-        with (RESULTS_DIR / "solver_defaults.csv").open() as stream:
-            rows = [{**r, "ok": r["ok"] == "True"} for r in csv.DictReader(stream)]
-        written = (RESULTS_DIR / "solver_defaults.csv").stat().st_mtime
+        with source("solver_defaults.csv").open() as stream:
+            rows = [{**r, "ok": r["ok"] == "True"} for r in csv_rows(stream)]
+        written = source("solver_defaults.csv").stat().st_mtime
         text = summary(
             rows,
             f"From results/solver_defaults.csv, written "
@@ -170,7 +166,7 @@ def main() -> None:
     name = "solver_defaults_quick" if args.quick else "solver_defaults"
     if args.formulations and (RESULTS_DIR / f"{name}.csv").exists():
         with (RESULTS_DIR / f"{name}.csv").open() as stream:
-            kept = [{**r, "ok": r["ok"] == "True"} for r in csv.DictReader(stream)
+            kept = [{**r, "ok": r["ok"] == "True"} for r in csv_rows(stream)
                     if r["formulation"] not in args.formulations]  # fmt: skip
         rows = kept + rows
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)

@@ -28,7 +28,6 @@ import os
 import platform
 import re
 import shutil
-import sys
 import time
 from pathlib import Path
 
@@ -42,9 +41,7 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS_DIR, CUnit, time_fmpy, write_markdown_table
-
+from benchmarks.common import RESULTS_DIR, CUnit, time_fmpy, write_markdown_table
 from fmubeam.fmu import build_fmu
 from fmubeam.runtime.simulate import UnitRunner
 from fmubeam.studies.scenes import load_scene

@@ -9,7 +9,7 @@ monolithic unit; slew: Gauss-Seidel with linear extrapolation at the same step).
 attitude error is the angle to the commanded attitude (slew3d) or |θ − 0.5 rad| (slew).
 Needs libcosimpy (the test extra).
 
-    PYTHONPATH=$PWD python benchmarks/ssp_other_tools.py
+    PYTHONPATH=$PWD python -m benchmarks ssp_other_tools
 
 Writes benchmarks/results/ssp_other_tools.md and ssp_other_tools.png.
 """
@@ -22,6 +22,8 @@ import time
 from pathlib import Path
 
 import matplotlib
+
+from benchmarks.outputs import RESULTS_DIR
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -38,7 +40,7 @@ from fmubeam.studies.spacecraft.pointing import (
 )
 from tests.ssp_tools import run_fmpy, run_libcosim
 
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = RESULTS_DIR  # benchmarks.outputs: untracked unless --update-results
 QUATERNION = [f"bus.q[{i}]" for i in (1, 2, 3, 4)]
 PLANAR_STOP_TIME = 40.0
 DELAYS = 4  # a run taken as starting 0..3 steps late: FMPy starts connected inputs at 0

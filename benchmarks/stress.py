@@ -15,8 +15,8 @@ modes, EA × 10, × 100); RK4 step sizes up to failure; 1000 s of free steady sp
 τ = 0 (energy and angular-momentum drift); fast spin-ups (T_s down to 0.5 s); random
 bounded hub-rate inputs (seeded).
 
-    python benchmarks/stress.py            # every test (about 20 min on 2 cores)
-    python benchmarks/stress.py --quick    # a few minutes
+    python -m benchmarks stress            # every test (about 20 min on 2 cores)
+    python -m benchmarks stress --quick    # a few minutes
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import sys
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -32,10 +31,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from common import RESULTS_DIR, CUnit, axial_modes_for, build_unit, solver_start_values
-
+from benchmarks.common import RESULTS_DIR, CUnit, axial_modes_for, build_unit, solver_start_values
+from benchmarks.outputs import csv_rows
 from fmubeam.model import formulations
 from fmubeam.model.assembly import build_model
 from fmubeam.model.beam import preset
@@ -504,7 +501,7 @@ def read_rows(path: Path) -> list[dict]:
     if not path.exists():
         return []
     with path.open() as handle:
-        rows = list(csv.DictReader(handle))
+        rows = list(csv_rows(handle))
     for row in rows:
         for key in NUMERIC_FIELDS:
             row[key] = float(row.get(key) or "nan")

@@ -16,8 +16,8 @@ SciPy's ``solve_ivp`` (Radau, BDF, LSODA with CasADi right-hand side and Jacobia
 the reference solver itself. Writes ``results/work_precision*.csv|md|png``,
 ``results/recommendation.md`` and the package data ``fmubeam/studies/recommendations.json``.
 
-    python benchmarks/work_precision.py            # full grid (about 20 min on 2 cores)
-    python benchmarks/work_precision.py --quick    # a few minutes
+    python -m benchmarks work_precision            # full grid (about 20 min on 2 cores)
+    python -m benchmarks work_precision --quick    # a few minutes
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ import argparse
 import csv
 import json
 import math
-import sys
 import time
 from collections import defaultdict
 from collections.abc import Sequence
@@ -34,13 +33,13 @@ from pathlib import Path
 
 import matplotlib
 
+from benchmarks.outputs import ROOT, UPDATING, csv_rows, source
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from common import (
+from benchmarks.common import (
     RESULTS_DIR,
     CUnit,
     axial_modes_for,
@@ -55,7 +54,6 @@ from common import (
     time_fmpy,
     write_markdown_table,
 )
-
 from fmubeam.model import formulations
 from fmubeam.model.beam import preset
 from fmubeam.model.hub import HubMotion
@@ -66,9 +64,10 @@ from fmubeam.studies.reference import simulate_reference
 CASES = (4.0, 10.0)
 COMMUNICATION_STEP = 0.01
 BUDGETS = (1e-2, 1e-3, 1e-4, 1e-5)
+# the package data with --update-results, else beside the other results
 RECOMMENDATIONS_FILE = (
-    Path(__file__).resolve().parents[1] / "fmubeam" / "studies" / "recommendations.json"
-)
+    ROOT / "fmubeam" / "studies" if UPDATING else RESULTS_DIR
+) / "recommendations.json"
 
 FULL_GRID = {
     "modes": (2, 4, 8),
@@ -615,7 +614,7 @@ def read_csv(path: Path) -> list[dict]:
     )
     rows = []
     with path.open() as handle:
-        for row in csv.DictReader(handle):
+        for row in csv_rows(handle):
             for key in integers:
                 row[key] = int(row[key])
             for key in numbers:
@@ -671,7 +670,7 @@ def main() -> None:
     if args.stage not in ("report", "all"):
         return
     if args.replot:
-        rows = read_csv(RESULTS_DIR / f"work_precision{suffix}.csv")
+        rows = read_csv(source(f"work_precision{suffix}.csv"))
     else:
         rows = collect_units(parts)
         if args.update:

@@ -256,13 +256,16 @@ MARKDOWN = [
 SHOWN_COMMAND = re.compile(
     r"`(?:\$ )?fmubeam ([^`]+)`|^(?:\$ |    )fmubeam ([^#\n]+)", re.MULTILINE
 )
-SHOWN_SCRIPT = re.compile(r"python ((?:benchmarks|fmus)/[\w/]+\.py)([^`#\n]*)")
+# a script (python fmus/x.py ...) or a benchmark (python -m benchmarks NAME ...) as shown
+SHOWN_SCRIPT = re.compile(
+    r"python (?:(fmus/[\w/]+\.py)|-m benchmarks ([\w.]+)|(benchmarks/[\w/]+\.py))([^`#\n]*)"
+)
 
 
 @pytest.mark.parametrize("path", MARKDOWN, ids=lambda p: p.relative_to(README.parent).as_posix())
 def test_commands_and_scripts_in_the_docs_take_the_options_shown(path: Path) -> None:
     """Every ``fmubeam COMMAND --option`` a document shows (in code) names a command and
-    its options, and every ``python benchmarks/x.py --option`` a script that exists and
+    its options, and every ``python -m benchmarks x --option`` a script that exists and
     declares the option, so no example fails on a renamed command or option."""
     import argparse
 
@@ -281,9 +284,12 @@ def test_commands_and_scripts_in_the_docs_take_the_options_shown(path: Path) -> 
             option = word.strip("[]").split("=")[0]
             if option.startswith("-"):
                 assert option in options, (path.name, match[0], option)
+    runner = (README.parent / "benchmarks" / "__main__.py").read_text(encoding="utf-8")
     for match in SHOWN_SCRIPT.finditer(text):
-        script = README.parent / match[1]
+        assert not match[3], (path.name, match[0], "run a benchmark as python -m benchmarks NAME")
+        name = match[1] or "benchmarks/" + match[2].replace(".", "/") + ".py"
+        script = README.parent / name
         assert script.is_file(), (path.name, match[0])
-        source = script.read_text(encoding="utf-8")
-        for option in re.findall(r"(?<!\w)--[a-z][\w-]*", match[2]):
+        source = script.read_text(encoding="utf-8") + (runner if match[2] else "")
+        for option in re.findall(r"(?<!\w)--[a-z][\w-]*", match[4]):
             assert option == "--help" or f'"{option}"' in source, (path.name, option)

@@ -46,10 +46,10 @@ beside this file):
 
 Exudyn is an optional dependency (extra ``bench``): ``pip install "fmubeam[bench]"``.
 
-    python benchmarks/peers/exudyn_ancf.py              # convergence study, all four cases
-    python benchmarks/peers/exudyn_ancf.py --quick      # a few runs per case
-    python benchmarks/peers/exudyn_ancf.py --settings   # each setting against the defaults
-    python benchmarks/peers/exudyn_ancf.py --help
+    python -m benchmarks peer_codes.exudyn_ancf              # convergence study, all four cases
+    python -m benchmarks peer_codes.exudyn_ancf --quick      # a few runs per case
+    python -m benchmarks peer_codes.exudyn_ancf --settings   # each setting against the defaults
+    python -m benchmarks peer_codes.exudyn_ancf --help
 """
 
 from __future__ import annotations
@@ -68,12 +68,12 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.outputs import RESULTS_DIR
+
 # Everything taken from fmubeam, in one place.
 from fmubeam.model.beam import BeamProperties, preset
 from fmubeam.model.hub import kane_spinup
 from fmubeam.studies.reference import load_converged
-
-RESULTS_DIR = Path(__file__).resolve().parent.parent / "results"
 
 # The cases of the study: name -> (beam preset, Ω_s).
 CASES: dict[str, tuple[str, float]] = {
