@@ -287,6 +287,8 @@ def test_commands_and_scripts_in_the_docs_take_the_options_shown(path: Path) -> 
     runner = (README.parent / "benchmarks" / "__main__.py").read_text(encoding="utf-8")
     for match in SHOWN_SCRIPT.finditer(text):
         assert not match[3], (path.name, match[0], "run a benchmark as python -m benchmarks NAME")
+        if match[2] == "NAME":  # the placeholder of the entry point's usage
+            continue
         name = match[1] or "benchmarks/" + match[2].replace(".", "/") + ".py"
         script = README.parent / name
         assert script.is_file(), (path.name, match[0])
