@@ -1,15 +1,27 @@
 """fmubeam: a flexible beam on a moving hub, every geometric-stiffening formulation, as FMI
-2.0 units.
+2.0 and FMI 3.0 units.
 
 The public API, from scene to results (each name is loaded on first use, so that
-``import fmubeam`` itself loads none of the layers):
+``import fmubeam`` itself loads none of the layers). Kane's beam spun up to 4 rad/s,
+two seconds of it (a test runs these examples):
 
-    from fmubeam import BeamProperties, HubMotion, Modes, build_model, build_fmu, simulate
+>>> from fmubeam import HubMotion, Modes, SolverMethod, SolverSettings
+>>> from fmubeam import build_fmu, build_model, simulate
+>>> model = build_model("kane", beam="kane1987", hub=HubMotion(Omega_s=4.0),
+...                     modes=Modes(inplane=2, axial=1))
+>>> path = build_fmu(model, solver=SolverSettings(method=SolverMethod.RADAU5, rtol=1e-8))
+>>> result = simulate(path, stop_time=2.0, output_interval=0.01)
+>>> len(result), float(result["time"][-1])
+(201, 2.0)
+>>> [name for name in result.dtype.names if name.startswith("tip.")]
+['tip.u', 'tip.v']
 
-    model = build_model("kane", beam="kane1987", hub=HubMotion(Omega_s=4.0),
-                        modes=Modes(inplane=4, axial=4))
-    path = build_fmu(model, solver=SolverSettings(method=SolverMethod.RADAU5, rtol=1e-8))
-    result = simulate(path, stop_time=30.0, output_interval=0.01)
+The same model as an FMI 3.0 unit, and a shipped scene by name:
+
+>>> path3 = build_fmu(model, fmi_version=3)
+>>> from fmubeam import load_scene
+>>> load_scene("kane_spinup").hub.kind
+'spinup'
 
 - the symbolic model: :func:`build_model`, :func:`unpruned_model`, :class:`BeamProperties`,
   :class:`HubMotion`, :class:`Modes`, :mod:`formulations`, :class:`Model`, :mod:`linear`

@@ -295,3 +295,13 @@ def test_commands_and_scripts_in_the_docs_take_the_options_shown(path: Path) -> 
         source = script.read_text(encoding="utf-8") + (runner if match[2] else "")
         for option in re.findall(r"(?<!\w)--[a-z][\w-]*", match[4]):
             assert option == "--help" or f'"{option}"' in source, (path.name, option)
+
+
+def test_the_front_door_examples_run() -> None:
+    """The examples of ``fmubeam/__init__.py`` run as written (doctest)."""
+    import doctest
+
+    import fmubeam
+
+    failed, attempted = doctest.testmod(fmubeam, optionflags=doctest.ELLIPSIS)
+    assert attempted >= 8 and failed == 0

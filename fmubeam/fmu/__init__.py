@@ -1,7 +1,9 @@
-"""FMI 2.0 units (Co-Simulation and Model Exchange in one binary) from a :class:`Model`.
+"""FMI 2.0 and FMI 3.0 units (Co-Simulation and Model Exchange in one binary) from a
+:class:`Model`.
 
 from fmubeam.fmu import build_fmu
-path = build_fmu(model)                 # cached by content hash
+path = build_fmu(model)                 # an FMI 2.0 unit, cached by content hash
+path = build_fmu(model, fmi_version=3)  # an FMI 3.0 unit (array variables)
 path = build_fmu(model, "beam.fmu", solver=SolverSettings(method=SolverMethod.RADAU5))
 """
 

@@ -1,7 +1,8 @@
 """Companion units of a spacecraft attitude study: bus, controller, reaction wheel, sensor.
 
 Each function returns a :class:`fmubeam.model.contract.Model`, so ``build_fmu`` turns it
-into an FMI 2.0 unit exactly as it does a beam. The names connect to the beam units of
+into an FMI 2.0 or FMI 3.0 unit exactly as it does a beam (the built-in studies build FMI
+2.0 units). The names connect to the beam units of
 :func:`fmubeam.model.assembly.build_model` with ``HubMotion(kind="input")``: the bus outputs
 ``bus.omega`` and ``bus.alpha`` (to the beam's ``hub.omega`` and ``hub.alpha``) and takes
 ``appendage[i].moment`` (from the beam's ``root.moment[3]``).
