@@ -276,3 +276,16 @@ def test_error_budgets_down_to_1e_5_m_are_answered() -> None:
     choice = recommend(1e-5)
     assert choice["formulation"] == "exact"
     assert choice["measured_error"] <= 1e-5
+
+
+def test_the_demo_draws_every_formulation_in_a_colour_of_its_own() -> None:
+    """The figure tells the formulations apart: no two share a colour (as plot_demo
+    counts them: conventional and exact have their own, the others take turns)."""
+    from fmubeam.model import formulations
+    from fmubeam.studies.demo import _style
+
+    colours, others = [], 0
+    for key in formulations.KEYS:
+        colours.append(_style(key, others)["color"])
+        others += key not in ("conventional", "exact")
+    assert len(set(colours)) == len(formulations.KEYS)

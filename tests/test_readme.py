@@ -305,3 +305,18 @@ def test_the_front_door_examples_run() -> None:
 
     failed, attempted = doctest.testmod(fmubeam, optionflags=doctest.ELLIPSIS)
     assert attempted >= 8 and failed == 0
+
+
+def test_the_robustness_catalogue_counts_its_rows() -> None:
+    """docs/robustness.md's *Counting* states as many rows per section as its tables have."""
+    text = (README.parent / "docs" / "robustness.md").read_text(encoding="utf-8")
+    sections = re.split(r"^## ", text, flags=re.MULTILINE)[1:]
+    counts = [
+        sum(bool(re.match(r"\| [A-Z][A-Za-z]?\d+ \|", line)) for line in s.splitlines())
+        for s in sections
+        if not s.startswith("Counting")
+    ]
+    stated = re.search(r"^(\d+) catalogue rows \(([^)]*)\)", text, flags=re.MULTILINE)
+    assert stated, "the Counting section states the number of rows"
+    assert int(stated[1]) == sum(counts)
+    assert [int(n) for n in re.findall(r"(\d+) [a-zA-Z]", stated[2])] == counts

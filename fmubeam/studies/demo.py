@@ -36,6 +36,12 @@ from fmubeam.studies.scenes import (
 )
 
 DEFAULT_SCENE = "kane_spinup"  # the shipped scene
+# One colour per formulation besides conventional (red) and exact (black): matplotlib's
+# tab10 without its red, then four lighter ones of tab20.
+PALETTE = (
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
+    "#17becf", "#aec7e8", "#ffbb78", "#98df8a", "#c5b0d5",
+)  # fmt: skip
 DIVERGED_FRACTION = 0.5  # a tip deflection beyond half the beam length has left the model
 
 
@@ -142,14 +148,13 @@ def write_csv(units: dict[str, UnitRun], path: Path) -> Path:
 
 def _style(key: str, index: int) -> dict:
     """Line style per formulation: conventional red, exact (the geometrically exact beam)
-    black."""
+    black, every other one a colour of its own (:data:`PALETTE`, as many as formulations)."""
     if key == "conventional":
         return {"color": "#d62728", "lw": 1.8, "ls": "-"}
     if key == "exact":
         return {"color": "black", "lw": 2.2, "ls": "-", "zorder": 5}
-    palette = ["#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"]
-    dashes = ["-", "--", "-.", ":", "--", "-.", ":"]
-    return {"color": palette[index % len(palette)], "lw": 1.4, "ls": dashes[index % len(dashes)]}
+    dashes = ["-", "--", "-.", ":"]
+    return {"color": PALETTE[index % len(PALETTE)], "lw": 1.4, "ls": dashes[index % len(dashes)]}
 
 
 def plot_demo(
@@ -209,14 +214,12 @@ def plot_demo(
                     clip_on=False,
                     zorder=6,
                 )
-                top.annotate(
-                    f"{key} leaves the axes at t = {t[i]:.1f} s\n"
-                    f"and reaches |v| = {abs(summary.peak):.1e} m by t = {t[-1]:g} s",
+                top.annotate(  # low in the middle: left of the peak's inset, never over it
+                    f"{key} leaves the axes\nat t = {t[i]:.1f} s and reaches\n"
+                    f"|v| = {abs(summary.peak):.1e} m by t = {t[-1]:g} s",
                     xy=(t[i], edge),
-                    xytext=(
-                        t[i] + 0.05 * t[-1],
-                        edge - 0.07 * (limits[1] - limits[0]) * np.sign(edge),
-                    ),
+                    xytext=(0.28, 0.12 if edge < 0 else 0.88),
+                    textcoords="axes fraction",
                     color=style["color"],
                     fontsize=9,
                     ha="left",
