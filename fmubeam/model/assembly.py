@@ -39,7 +39,7 @@ import numpy as np
 from fmubeam.model import appendage, formulations
 from fmubeam.model.beam import BeamProperties, Damping, preset
 from fmubeam.model.condensation import QuasiStatic, motion_rates, quasi_static_solution
-from fmubeam.model.contract import BeamSummary, Mechanics, Model, ModelOrigin, Variable
+from fmubeam.model.contract import Mechanics, Model, ModelOrigin, Variable
 from fmubeam.model.energies import modal_energies
 from fmubeam.model.formulations.base import Formulation
 from fmubeam.model.formulations.context import (
@@ -61,6 +61,7 @@ from fmubeam.model.outputs import (
 from fmubeam.model.parameters import check_fixed, parameter
 from fmubeam.model.point_assembly import expanded, point_mechanics_of
 from fmubeam.model.pointwise import AxialTreatment, axial_treatment, strain_basis_energies
+from fmubeam.model.summary import describe, summarize
 from fmubeam.model.tip import TipBody
 
 logger = logging.getLogger(__name__)
@@ -687,7 +688,6 @@ def to_model(
 ) -> Model:
     """Wrap the SX mechanics in an MX model: hub motion from t, u or p; q̈ from the solve."""
     hub, spec, beam = request.hub, request.spec, request.beam
-    na, nv, nw = request.counts
     free = request.free
     n_q = len(mechanics.coordinates) - len(mechanics.algebraic)  # coordinates that are states
     t = ca.MX.sym("t")
@@ -749,22 +749,9 @@ def to_model(
     if has_theta_state:
         states.append(Variable("hub.theta", 0.0, "rad", "hub spin angle"))
     stop_time = hub.default_stop_time
-    extras = [
-        phrase
-        for phrase, present in (
-            ("a body at the tip", beam.tip),
-            ("Kelvin-Voigt damping", beam.damping),
-            ("mounted on a bus", hub.mount),
-        )
-        if present is not None
-    ]
     return Model(
         name=request.name or f"beam_{spec.key}_{hub.kind}",
-        description=f"{beam.name} beam, {spec.key} formulation ({spec.school}), "
-        f"{hub.kind} hub"
-        f"{' driven by the rigid spin-up torque' if hub.drive_type.adds_rigid_torque else ''}"
-        f", modes: {nv} in-plane, {nw} out-of-plane, {na} axial"
-        + "".join(f", {phrase}" for phrase in extras),
+        description=describe(request),
         t=t,
         x=x,
         u=u,
@@ -778,19 +765,6 @@ def to_model(
         stop_time=stop_time,
         output_interval=0.01,
         mechanics=mechanics,
-        summary=BeamSummary(
-            formulation=spec.key,
-            hub_kind=hub.kind,
-            beam=beam.name,
-            inplane=nv,
-            outofplane=nw,
-            axial=na,
-            axial_basis=symbols.axial_basis,
-            axial_field=("quasi_static" if mechanics.algebraic else "dynamic") if na else None,
-            fixed={**folded, **hub_fixed},
-            tip=beam.tip,
-            damping=beam.damping,
-            mount=hub.mount,
-        ),
+        summary=summarize(request, symbols, mechanics, {**folded, **hub_fixed}),
         origin=None if text is None else ModelOrigin(text, xdot_all, y),
     )
