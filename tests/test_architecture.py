@@ -14,6 +14,7 @@ API) and ``fmubeam/__main__.py`` stand above every layer. No module is much long
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "fmubeam"
@@ -96,3 +97,42 @@ def test_the_check_sees_a_climbing_import(tmp_path: Path) -> None:
 def test_no_module_is_over_800_lines() -> None:
     lengths = {name: path.read_text(encoding="utf-8").count("\n") for name, path in MODULES.items()}
     assert {name: n for name, n in lengths.items() if n > LONGEST_MODULE} == {}
+
+
+def private_imports(modules: dict[str, Path]) -> list[str]:
+    """'a imports b._c' for each underscore name a module of runtime/ or studies/ imports
+    from another module: what a module keeps private is not another module's API."""
+    found = []
+    for name, path in modules.items():
+        if layer_of(name) not in (LAYERS.index("runtime"), LAYERS.index("studies")):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module != "__future__":
+                found.extend(
+                    f"{name} imports {node.module or '.'}.{alias.name}"
+                    for alias in node.names
+                    if alias.name.startswith("_") and not alias.name.startswith("__")
+                )
+    return found
+
+
+def test_runtime_and_studies_import_no_private_names() -> None:
+    assert private_imports(MODULES) == []
+
+
+def test_the_check_sees_a_private_import(tmp_path: Path) -> None:
+    offender = tmp_path / "offender.py"
+    offender.write_text("from fmubeam.runtime.instance import _fast, open_instance\n")
+    assert private_imports({"fmubeam.studies.offender": offender}) == [
+        "fmubeam.studies.offender imports fmubeam.runtime.instance._fast"
+    ]
+
+
+def test_the_run_loops_neither_branch_on_the_fmi_version_nor_reach_into_an_instance() -> None:
+    """What differs between FMI 2.0 and 3.0 lives in one class per version
+    (fmubeam.runtime.versions); the instance, the run loop and the co-simulation master
+    use the instance's public API."""
+    for name in ("runtime.instance", "runtime.simulate", "studies.cosim.master"):
+        text = MODULES[f"fmubeam.{name}"].read_text(encoding="utf-8")
+        assert "fmi_version ==" not in text, name
+        assert not re.search(r"\bunit\._[a-z]", text), name

@@ -73,15 +73,16 @@ def test_every_option_of_every_subcommand_has_help_text() -> None:
 
 
 def test_default_output_folders_follow_one_convention() -> None:
-    """out/<scene> for the commands that run a scene's units, out/<command> otherwise; no
-    command writes into the repository's own folders (docs/) unless told to."""
+    """fmus/<scene> for ``build`` (the units, beside the study scripts), out/<scene> for the
+    other commands that run a scene's units, out/<command> otherwise; no command writes
+    into the repository's tracked folders (docs/) unless told to."""
     expected = {
         ("demo",): "out/demo",
         ("validate-formulations",): "out/validation",
         ("sweep",): "out/sweep",
         ("cosim", "slew"): "out/cosim",
         ("optimize", "kane_free_hub"): "out/optimize",
-        ("build", "kane_spinup"): None,  # out/<scene name>, known once the scene is read
+        ("build", "kane_spinup"): None,  # fmus/<scene name>, known once the scene is read
         ("simulate", "kane_spinup"): None,
         ("linearize", "kane_spinup"): None,  # out/<scene name>/linear
     }
@@ -89,11 +90,10 @@ def test_default_output_folders_follow_one_convention() -> None:
     for argv, folder in expected.items():
         output = parser.parse_args(list(argv)).output
         assert (None if output is None else Path(output)) == (folder and Path(folder)), argv
-    help_text = {name: COMMANDS[name].arguments for name in ("build", "simulate")}
-    for name in help_text:
+    for name, folder in (("build", "fmus/<scene name>"), ("simulate", "out/<scene name>")):
         sub = argparse.ArgumentParser()
         COMMANDS[name].arguments(sub)
-        assert "out/<scene name>" in sub.format_help().replace("\n", " ")
+        assert folder in sub.format_help().replace("\n", " ")
 
 
 def test_python_dash_m_runs_the_command() -> None:
@@ -327,3 +327,16 @@ def test_version(capsys) -> None:
         main(["--version"])
     assert exit_.value.code == 0
     assert capsys.readouterr().out.strip() == f"fmubeam {version('fmubeam')}"
+
+
+def test_the_demo_draws_every_formulation_in_a_colour_of_its_own() -> None:
+    """The figure tells the formulations apart: no two share a colour (as plot_demo
+    counts them: conventional and exact have their own, the others take turns)."""
+    from fmubeam.model import formulations
+    from fmubeam.studies.demo import _style
+
+    colours, others = [], 0
+    for key in formulations.KEYS:
+        colours.append(_style(key, others)["color"])
+        others += key not in ("conventional", "exact")
+    assert len(set(colours)) == len(formulations.KEYS)

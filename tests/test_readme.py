@@ -247,28 +247,41 @@ def test_no_tracked_text_names_a_machine_specific_path() -> None:
 
 
 def test_an_install_ships_every_data_file_of_the_package() -> None:
-    """``pip install .`` (not editable) copies only the Python files and the package-data
-    patterns of pyproject.toml: every other file of the package (C sources, shipped scenes,
-    the reference data, the measured tables) must match one, or an installed fmubeam
-    cannot build a unit or load a scene."""
+    """``pip install .`` (not editable) copies only the packages listed in pyproject.toml,
+    their Python files and the package-data patterns: every package folder must be listed
+    (the shipped scenes of ``models/`` as ``fmubeam.models``), and every other file (C
+    sources, shipped scenes, the reference data, the measured tables) must match a pattern,
+    or an installed fmubeam cannot build a unit or load a scene."""
     import fnmatch
 
     root = README.parent
-    patterns = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
+    setuptools = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
         "setuptools"
-    ]["package-data"]
+    ]
+    folders = {"fmubeam": root / "fmubeam"}
+    for package in setuptools["packages"]:
+        mapped = setuptools["package-dir"].get(package)
+        folders[package] = root / (mapped or package.replace(".", "/"))
+    found = {
+        ".".join(init.parent.relative_to(root).parts)
+        for init in (root / "fmubeam").rglob("__init__.py")
+    }
+    assert found | {"fmubeam.models"} == set(setuptools["packages"])
+    assert (folders["fmubeam.models"] / "kane_spinup.toml").is_file()
     missing = []
-    for path in sorted((root / "fmubeam").rglob("*")):
-        if not path.is_file() or path.suffix in (".py", ".pyc") or "__pycache__" in path.parts:
-            continue
-        name = path.relative_to(root).as_posix()
-        shipped = any(
-            fnmatch.fnmatch(name, f"{package.replace('.', '/')}/{pattern}")
-            for package, listed in patterns.items()
-            for pattern in listed
-        )
-        if not shipped:
-            missing.append(name)
+    for package, folder in folders.items():
+        for path in sorted(folder.glob("*")) + sorted(folder.glob("*/*")):
+            below = path.relative_to(folder)
+            if (
+                not path.is_file()
+                or path.suffix in (".py", ".pyc")
+                or "__pycache__" in below.parts
+                or (len(below.parts) > 1 and (path.parent / "__init__.py").is_file())
+            ):
+                continue
+            patterns = setuptools["package-data"].get(package, [])
+            if not any(fnmatch.fnmatch(below.as_posix(), pattern) for pattern in patterns):
+                missing.append(path.relative_to(root).as_posix())
     assert not missing, f"not in [tool.setuptools.package-data]: {missing}"
 
 
@@ -281,13 +294,16 @@ MARKDOWN = [
 SHOWN_COMMAND = re.compile(
     r"`(?:\$ )?fmubeam ([^`]+)`|^(?:\$ |    )fmubeam ([^#\n]+)", re.MULTILINE
 )
-SHOWN_SCRIPT = re.compile(r"python ((?:benchmarks|fmus)/[\w/]+\.py)([^`#\n]*)")
+# a script (python fmus/x.py ...) or a benchmark (python -m benchmarks NAME ...) as shown
+SHOWN_SCRIPT = re.compile(
+    r"python (?:(fmus/[\w/]+\.py)|-m benchmarks ([\w.]+)|(benchmarks/[\w/]+\.py))([^`#\n]*)"
+)
 
 
 @pytest.mark.parametrize("path", MARKDOWN, ids=lambda p: p.relative_to(README.parent).as_posix())
 def test_commands_and_scripts_in_the_docs_take_the_options_shown(path: Path) -> None:
     """Every ``fmubeam COMMAND --option`` a document shows (in code) names a command and
-    its options, and every ``python benchmarks/x.py --option`` a script that exists and
+    its options, and every ``python -m benchmarks x --option`` a script that exists and
     declares the option, so no example fails on a renamed command or option."""
     import argparse
 
@@ -308,9 +324,39 @@ def test_commands_and_scripts_in_the_docs_take_the_options_shown(path: Path) -> 
             option = word.strip("[]").split("=")[0]
             if option.startswith("-"):
                 assert option in options, (path.name, match[0], option)
+    runner = (README.parent / "benchmarks" / "__main__.py").read_text(encoding="utf-8")
     for match in SHOWN_SCRIPT.finditer(text):
-        script = README.parent / match[1]
+        assert not match[3], (path.name, match[0], "run a benchmark as python -m benchmarks NAME")
+        if match[2] == "NAME":  # the placeholder of the entry point's usage
+            continue
+        name = match[1] or "benchmarks/" + match[2].replace(".", "/") + ".py"
+        script = README.parent / name
         assert script.is_file(), (path.name, match[0])
-        source = script.read_text(encoding="utf-8")
-        for option in re.findall(r"(?<!\w)--[a-z][\w-]*", match[2]):
+        source = script.read_text(encoding="utf-8") + (runner if match[2] else "")
+        for option in re.findall(r"(?<!\w)--[a-z][\w-]*", match[4]):
             assert option == "--help" or f'"{option}"' in source, (path.name, option)
+
+
+def test_the_front_door_examples_run() -> None:
+    """The examples of ``fmubeam/__init__.py`` run as written (doctest)."""
+    import doctest
+
+    import fmubeam
+
+    failed, attempted = doctest.testmod(fmubeam, optionflags=doctest.ELLIPSIS)
+    assert attempted >= 8 and failed == 0
+
+
+def test_the_robustness_catalogue_counts_its_rows() -> None:
+    """docs/robustness.md's *Counting* states as many rows per section as its tables have."""
+    text = (README.parent / "docs" / "robustness.md").read_text(encoding="utf-8")
+    sections = re.split(r"^## ", text, flags=re.MULTILINE)[1:]
+    counts = [
+        sum(bool(re.match(r"\| [A-Z][A-Za-z]?\d+ \|", line)) for line in s.splitlines())
+        for s in sections
+        if not s.startswith("Counting")
+    ]
+    stated = re.search(r"^(\d+) catalogue rows \(([^)]*)\)", text, flags=re.MULTILINE)
+    assert stated, "the Counting section states the number of rows"
+    assert int(stated[1]) == sum(counts)
+    assert [int(n) for n in re.findall(r"(\d+) [a-zA-Z]", stated[2])] == counts

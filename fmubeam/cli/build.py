@@ -7,10 +7,10 @@ import argparse
 from fmubeam.cli.registry import (
     EXIT_OK,
     EXIT_USAGE,
+    UNITS_ROOT,
     Progress,
     UsageError,
     command,
-    default_output,
     error,
     formulations_argument,
     load,
@@ -25,7 +25,7 @@ from fmubeam.cli.registry import (
 def arguments(parser: argparse.ArgumentParser) -> None:
     scene_argument(parser)
     parser.add_argument(
-        "-o", "--output", metavar="DIR", help="folder for the units (default: out/<scene name>)"
+        "-o", "--output", metavar="DIR", help="folder for the units (default: fmus/<scene name>)"
     )
     formulations_argument(parser)
     parser.add_argument(
@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
             "--error-budget METRES, or drop --case"
         )
     scene = load(args)
-    output = output_folder(args.output or default_output(scene.name))
+    output = output_folder(args.output or UNITS_ROOT / scene.name)
     if args.error_budget is not None:
         measuring = Progress(None, enabled=not quiet(args))
         try:

@@ -44,7 +44,7 @@ import numpy as np
 from fmubeam.runtime.instance import Selection, UnitCallError, UnitInstance
 from fmubeam.runtime.stepper import FAILED_CALLS, UnitPlan, function_address, stepper
 from fmubeam.studies.cosim.ssp import read_ssp
-from fmubeam.studies.cosim.system import System, _check_method
+from fmubeam.studies.cosim.system import System, check_method
 
 log = logging.getLogger(__name__)
 
@@ -113,7 +113,10 @@ class _StepPlan:
         unit = self.unit
         self.component = ctypes.c_void_p(unit.component)
         self.calls = unit.call_names
-        self.set_real, self.get_real, self.do_step = unit._set_real, unit._get_real, unit._do_step
+        # the unit's own functions, for the C loop (None: a unit it cannot drive)
+        self.do_step, self.get_real, self.set_real = (
+            unit.raw_calls() if unit.runs_in_c else (None, None, None)
+        )
         self.inputs = len(self.pairs)
         # addresses as integers: ctypes converts them faster than array objects
         self.inputs_at = ctypes.addressof(self.input_selection.references)
@@ -383,7 +386,7 @@ class CoSimulation:
             )  # fmt: skip
         method = method or system.method
         extrapolation = extrapolation or system.extrapolation
-        _check_method(method, extrapolation)
+        check_method(method, extrapolation)
         self.coupling = (method, extrapolation, step_size)
         if acceleration not in ("anderson", "fixed-point"):
             raise ValueError(
@@ -442,8 +445,8 @@ class CoSimulation:
         record_row(0)
         linear = extrapolation == "linear"
         explicit = method != "iterative" and not consistent_outputs
-        fmi2 = all(unit.fmi_version == 2 for unit in self.units.values())  # the C loop's calls
-        kernel = stepper() if explicit and progress is None and fmi2 else None
+        in_c = all(unit.runs_in_c for unit in self.units.values())  # the C loop's calls
+        kernel = stepper() if explicit and progress is None and in_c else None
         if kernel is not None:
             before = self.statistics.macro_steps
             try:

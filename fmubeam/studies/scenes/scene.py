@@ -11,13 +11,13 @@ from fmubeam.fmu.solver import SolverSettings
 from fmubeam.model.assembly import build_model, unpruned_model
 from fmubeam.model.beam import BeamProperties
 from fmubeam.model.contract import Model
-from fmubeam.model.hub import HubMotion, kane_spinup
+from fmubeam.model.hub import SPINUP, HubMotion, kane_spinup
 from fmubeam.model.modes import Modes
 from fmubeam.model.outputs import available_outputs
 from fmubeam.model.parameters import values_of
 from fmubeam.runtime.timegrid import time_grid
 
-SIGNAL_KINDS = ("spinup", "sine", "table")
+SIGNAL_KINDS = (SPINUP.name, "sine", "table")  # a spin-up signal follows the hub kind's profile
 
 
 class SceneError(ValueError):
@@ -40,7 +40,7 @@ class Signal:
         s = dict(self.settings)
         if self.kind == "constant":
             return np.full(t.shape, s["value"])
-        if self.kind == "spinup":
+        if self.kind == SPINUP.name:
             _, omega, alpha = kane_spinup(t, s["Omega_s"], s["T_s"])
             return s["scale"] * (alpha if s["derivative"] else omega)
         if self.kind == "sine":
@@ -57,7 +57,7 @@ class Signal:
         s = dict(self.settings)
         if self.kind == "constant":
             return s["value"] * t
-        if self.kind == "spinup":
+        if self.kind == SPINUP.name:
             theta, omega, _ = kane_spinup(t, s["Omega_s"], s["T_s"])
             return s["scale"] * (omega if s["derivative"] else theta)
         if self.kind == "sine":
@@ -97,7 +97,7 @@ def _table_integral(time: np.ndarray, value: np.ndarray, t: np.ndarray) -> np.nd
     return cumulative[segment] + value[segment] * inside + 0.5 * slope * inside**2 + before
 
 
-def _constant(value: float) -> Signal:
+def constant_signal(value: float) -> Signal:
     return Signal("constant", (("value", value),))
 
 
@@ -230,7 +230,7 @@ class Scene:
         )
         table["time"] = times
         for variable in model.inputs:
-            signal = self.inputs.get(variable.name, _constant(variable.start))
+            signal = self.inputs.get(variable.name, constant_signal(variable.start))
             averaged = held and variable.name not in pairs
             table[variable.name] = signal.step_averages(times) if averaged else signal(times)
         return table

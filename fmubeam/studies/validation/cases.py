@@ -55,11 +55,11 @@ class Case:
 
     @property
     def hub(self) -> HubMotion:
-        from fmubeam.model.hub import HubMotion
+        from fmubeam.model.hub import SPINUP, HubMotion
 
         if self.free:
             return HubMotion(kind="free", J=self.free_hub_J, Omega_s=self.Omega_s, T_s=self.T_s)
-        return HubMotion(kind="spinup", Omega_s=self.Omega_s, T_s=self.T_s)
+        return HubMotion(kind=SPINUP.name, Omega_s=self.Omega_s, T_s=self.T_s)
 
     def torque(self) -> Callable[[float], float] | None:
         """Free hub: the torque that spins the rigid beam and hub along Kane's profile."""
@@ -90,7 +90,7 @@ CASES_BY_KEY = {case.key: case for case in CASES}
 MODES_CASE = "kane_6"
 
 
-def _formulations():
+def formulation_registry():
     """The formulation registry, :mod:`fmubeam.model.formulations`."""
     from fmubeam.model import formulations
 
@@ -140,7 +140,7 @@ class StudySettings:
 
     def axial_modes(self, formulation: str, inplane: int) -> int:
         """Axial modes that go with ``inplane`` bending modes (0 without an axial field)."""
-        if not _formulations().get(formulation).has_axial_field:
+        if not formulation_registry().get(formulation).has_axial_field:
             return 0
         if formulation in COUPLED_STRAIN:
             return inplane
