@@ -152,7 +152,7 @@ def test_the_table_covers_every_function_of_both_interfaces_in_every_phase() -> 
     assert len(CELLS) == len(COMMON) * 11 + len(CO_SIMULATION) * 5 + len(MODEL_EXCHANGE) * 6
 
 
-@pytest.mark.slow  # 232 instances, about 10 s
+@pytest.mark.slow  # 229 instances, 10 to 30 s
 @pytest.mark.parametrize(("function", "phase", "allowed"), CELLS,
                          ids=[f"{f}-{p.replace(' ', '_')}" for f, p, _ in CELLS])  # fmt: skip
 def test_every_function_in_every_phase(
