@@ -28,19 +28,25 @@ OUTPUTS = ("tip.u", "tip.v", "hub.omega", "hub.torque")
 
 
 @pytest.fixture(scope="module")
-def units(fmu_cache_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """Kane's and the conventional beam (two different units), FMI 2.0 and 3.0 each,
-    extracted once: (formulation, version) -> folder. Kane's runs Radau IIA (LU factors,
-    Jacobians: the most solver memory per instance), the conventional one DOPRI5."""
+def units(fmu_cache_dir: Path, tmp_path_factory: pytest.TempPathFactory):
+    """``units(formulation, version)``: the folder of Kane's or the conventional beam (two
+    different units) as an FMI 2.0 or 3.0 unit, built and extracted on first use. Kane's
+    runs Radau IIA with derivative code (the most solver memory per instance: Jacobians, LU
+    factors; the beam unit of tests/test_robustness.py), the conventional one DOPRI5."""
     root = tmp_path_factory.mktemp("thread-units")
-    found = {}
-    for key, method in (("kane", SolverMethod.RADAU5), ("conventional", SolverMethod.DOPRI5)):
-        model = build_model(key, modes=Modes(inplane=2))
-        for version in (2, 3):
+    methods = {"kane": SolverMethod.RADAU5, "conventional": SolverMethod.DOPRI5}
+    found: dict[tuple[str, int], Path] = {}
+
+    def folder(key: str, version: int) -> Path:
+        if (key, version) not in found:
+            model = build_model(key, modes=Modes(inplane=2))
             path = build_fmu(model, cache_dir=fmu_cache_dir, fmi_version=version,
-                             solver=SolverSettings(method=method))  # fmt: skip
+                             solver=SolverSettings(method=methods[key]),
+                             derivatives=key == "kane")  # fmt: skip
             found[key, version] = Path(fmpy.extract(str(path), str(root / f"{key}{version}")))
-    return found
+        return found[key, version]
+
+    return folder
 
 
 def run(directory: Path, version: int, spin: float, name: str, start=None) -> np.ndarray:
@@ -97,9 +103,9 @@ def in_threads(jobs: list[tuple]) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_sixteen_threads_each_with_its_own_instance_give_the_serial_results(
-    units: dict, version: int
+    units, version: int
 ) -> None:
-    directory = units["kane", version]
+    directory = units("kane", version)
     jobs = [(directory, version, 2.0 + 0.5 * i, f"t{i}") for i in range(THREADS)]
     serial = [run(*job) for job in jobs]
     parallel = in_threads(jobs)
@@ -110,19 +116,20 @@ def test_sixteen_threads_each_with_its_own_instance_give_the_serial_results(
     assert all(np.min(a[:, 1]) < -0.01 for a in serial)
 
 
-def test_two_different_units_stepping_in_threads_share_nothing(units: dict) -> None:
+@pytest.mark.slow  # builds two more units
+def test_two_different_units_stepping_in_threads_share_nothing(units) -> None:
     """Kane's (Radau IIA) and the conventional beam (DOPRI5), FMI 2.0 and 3.0, 16 threads
     interleaving their steps: each equals its run alone."""
     combos = [("kane", 2), ("kane", 3), ("conventional", 2), ("conventional", 3)]
-    jobs = [(units[combos[i % 4]], combos[i % 4][1], 3.0 + 0.25 * i, f"m{i}")
+    jobs = [(units(*combos[i % 4]), combos[i % 4][1], 3.0 + 0.25 * i, f"m{i}")
             for i in range(THREADS)]  # fmt: skip
     parallel = in_threads(jobs)
     for job, together in zip(jobs, parallel, strict=True):
         assert np.array_equal(run(*job), together), job
     # the two formulations give different answers for the same spin (no shared memory
     # could make them agree): Kane's stiffened tip deflects less
-    kane = run(units["kane", 2], 2, 6.0, "k")
-    conventional = run(units["conventional", 2], 2, 6.0, "c")
+    kane = run(units("kane", 2), 2, 6.0, "k")
+    conventional = run(units("conventional", 2), 2, 6.0, "c")
     assert np.max(np.abs(kane[:, 1])) < np.max(np.abs(conventional[:, 1]))
 
 
@@ -134,9 +141,9 @@ RSS_GROWTH_BOUND = 128 * 1024  # per 5000 cycles: about 26 bytes a cycle
 
 @pytest.mark.slow  # 3 to 10 s per version
 @pytest.mark.parametrize("version", [2, 3])
-def test_ten_thousand_instantiate_free_cycles_keep_memory_flat(units: dict, version: int) -> None:
+def test_ten_thousand_instantiate_free_cycles_keep_memory_flat(units, version: int) -> None:
     completed = subprocess.run(
-        [sys.executable, str(HELPERS / "memory_cycles.py"), str(units["kane", version]),
+        [sys.executable, str(HELPERS / "memory_cycles.py"), str(units("kane", version)),
          str(version), str(CYCLES)],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
