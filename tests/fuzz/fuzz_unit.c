@@ -201,10 +201,19 @@ static void make_valid_state(void) {
     free_unit(unit);
 }
 
+/* The temporary folder goes when the fuzzer exits. */
+static void remove_folder(void) {
+    char path[300];
+    snprintf(path, sizeof(path), "%s/%s", folder, START_VALUES_FILE);
+    unlink(path);
+    rmdir(folder);
+}
+
 int LLVMFuzzerInitialize(int *argc, char ***argv) {
     (void)argc, (void)argv;
     snprintf(folder, sizeof(folder), "/tmp/fmubeam-fuzz-XXXXXX");
     if (!mkdtemp(folder)) fuzz_abort("cannot make a temporary folder");
+    atexit(remove_folder);
 #if FUZZ_FMI_VERSION == 3
     snprintf(location, sizeof(location), "%s/", folder);
 #else
