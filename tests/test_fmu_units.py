@@ -429,8 +429,9 @@ def test_rk4_is_fourth_order_and_honours_the_step_limit(oscillator_fmu: Path) ->
                           stop_time=5.0, output_interval=0.1)  # fmt: skip
         return np.max(np.abs(result["mass.x"] - np.cos(2 * result["time"]))), result["mass.x"]
 
-    coarse, _ = error({"solver.substeps": 4})
-    fine, by_substeps = error({"solver.substeps": 8})
+    # (solver.step 0: no step limit, the substeps alone; the unit's default RK4 has one)
+    coarse, _ = error({"solver.substeps": 4, "solver.step": 0.0})
+    fine, by_substeps = error({"solver.substeps": 8, "solver.step": 0.0})
     assert 12 < coarse / fine < 20
     _, by_step = error({"solver.step": 0.1 / 8})  # 8 steps per communication step
     np.testing.assert_array_equal(by_step, by_substeps)

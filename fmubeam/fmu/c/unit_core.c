@@ -143,11 +143,13 @@ typedef struct {
     int u_der_set[UNIT_ALLOC(UNIT_NU)];
     /* a rate and its derivative input (hub.omega, hub.alpha) without importer derivatives:
      * the inputs at the previous communication point, that step's length (0: none), the
-     * derivative input's slope over this step and whether the rate follows its derivative
-     * over this step (1) or is held (0) */
+     * derivative input's slope over this step, the slope the pair implied at the previous
+     * point (used or not), and whether the rate follows its derivative over this step (1)
+     * or is held (0) */
     double u_previous[UNIT_ALLOC(UNIT_NU)];
     double h_previous;
     double u_slope[UNIT_ALLOC(UNIT_NU)];
+    double u_implied[UNIT_ALLOC(UNIT_NU)];
     int u_follows[UNIT_ALLOC(UNIT_NU)];
     double p[UNIT_ALLOC(UNIT_NP)];
     int p_set[UNIT_ALLOC(UNIT_NP)]; /* set by the importer (a follower then keeps its value) */
@@ -411,8 +413,12 @@ static void input_course(const Instance *inst, int i, double *d1, double *d2) {
  * change and h times the derivative's (a sampled smooth signal: third order against
  * first; a jump of the derivative: half of h times the jump; a rate held while its
  * derivative is not zero: all of it). A pair that is not smooth is held over the step as
- * set. Over the first step (no previous point yet) both are held too: a pair that starts
- * with a derivative α0 not zero is off by α0 h^2 / 2 in the rate's integral (the importer's
+ * set. The derivative input follows its slope only where the slope the pair implied at
+ * the previous point predicted its value at this one to within a quarter of its change
+ * (a sampled smooth signal: second order against first; samples of a signal that a
+ * coupling computes from this unit's own outputs, which extrapolate badly, are held).
+ * Over the first step (no previous point yet) both are held too: a pair that starts with
+ * a derivative α0 not zero is off by α0 h^2 / 2 in the rate's integral (the importer's
  * input derivatives avoid that). Returns 2 if any pair jumped (the solver starts afresh),
  * 1 if a course changed otherwise (the solver's steps must not pass the communication
  * point), 0 if no course changed.
@@ -430,6 +436,7 @@ static int estimate_slopes(Instance *inst) {
         inst->s.u_follows[i] = 0;
         if (inst->s.u_der_set[i] || inst->s.u_der_set[j] || !(h > 0.0)) {
             if (follows_before || slope_before != 0.0) result = result > 1 ? result : 1;
+            inst->s.u_implied[j] = 0.0;
             continue;
         }
         const double mismatch = fabs(u[i] - before[i] - 0.5 * h * (before[j] + u[j]));
@@ -438,9 +445,16 @@ static int estimate_slopes(Instance *inst) {
         const double change = fmax(h * fabs(u[j] - before[j]), fabs(u[i] - before[i]));
         if (mismatch > 0.25 * change + rounding) {
             result = 2;
+            inst->s.u_implied[j] = 0.0;
             continue;
         }
-        inst->s.u_slope[j] = (6.0 * (before[i] - u[i]) / h + 2.0 * before[j] + 4.0 * u[j]) / h;
+        const double implied = (6.0 * (before[i] - u[i]) / h + 2.0 * before[j] + 4.0 * u[j]) / h;
+        const double predicted = before[j] + h * inst->s.u_implied[j];
+        const double rounding_j = 8.0 * DBL_EPSILON * (fabs(u[j]) + fabs(before[j]));
+        if (fabs(u[j] - predicted) <= 0.25 * fabs(u[j] - before[j]) + rounding_j) {
+            inst->s.u_slope[j] = implied;
+        }
+        inst->s.u_implied[j] = implied;
         inst->s.u_follows[i] = 1;
         if (!follows_before || !same_value(inst->s.u_slope[j], slope_before)) {
             result = result > 1 ? result : 1;
@@ -1272,7 +1286,8 @@ static const char *state_content_problem(Instance *inst, const UnitState *s) {
     if (!isfinite(s->time) || !finite_all(s->x, UNIT_NX) || !finite_all(s->u, UNIT_NU) ||
         !finite_all(s->u_der[0], UNIT_NU) || !finite_all(s->u_der[1], UNIT_NU) ||
         !finite_all(s->u_previous, UNIT_NU) ||
-        !finite_all(s->u_slope, UNIT_NU) || !finite_and_non_negative(s->h_previous) ||
+        !finite_all(s->u_slope, UNIT_NU) || !finite_all(s->u_implied, UNIT_NU) ||
+        !finite_and_non_negative(s->h_previous) ||
         !finite_all(s->p, UNIT_NP)) {
         return "the FMU state is damaged: time, a state, an input or a parameter is not finite";
     }
