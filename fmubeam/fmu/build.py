@@ -69,12 +69,23 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 FMI_VERSIONS = (2, 3)
-SHARED_WRAPPER_FILES = ("unit_core.c", "ode_solvers.c", "ode_solvers.h")
+# The core every wrapper includes (unit_core.c includes its parts and ode_solvers.c, which
+# includes its methods), split by concern.
+CORE_PARTS = (
+    "unit_equations.c",
+    "unit_lifecycle.c",
+    "unit_values.c",
+    "unit_start_values.c",
+    "unit_state.c",
+    "unit_stepping.c",
+)
+SOLVER_PARTS = ("ode_explicit.c", "ode_radau5.c")
+SHARED_WRAPPER_FILES = ("unit_core.c", *CORE_PARTS, "ode_solvers.c", *SOLVER_PARTS, "ode_solvers.h")
 WRAPPER = {2: "fmi2_unit.c", 3: "fmi3_unit.c"}  # the FMI functions of each version
 WRAPPER_FILES = (WRAPPER[2], *SHARED_WRAPPER_FILES)
 # Sources included by another one (the wrapper includes the core, the core the solvers, so
 # that they are static): not compiled on their own.
-INCLUDED_SOURCES = ("unit_core.c", "ode_solvers.c")
+INCLUDED_SOURCES = tuple(n for n in SHARED_WRAPPER_FILES if n.endswith(".c"))
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 DATE_PLACEHOLDER = "1970-01-01T00:00:00Z"
 BUILD_NOTE = "BUILD.txt"
@@ -156,8 +167,8 @@ def _build_note(model_identifier: str, source_files: list[str], fmi_version: int
         f"     {units} -o {model_identifier}.so -lm\n\n"
         f"What any build tool needs:\n"
         f"- compile {_LISTED[fmi_version]} ({units});\n"
-        f"  unit_core.c and ode_solvers.c are included by {WRAPPER[fmi_version]} (compiled\n"
-        "  alone they add nothing);\n"
+        f"  the other .c files are included by {WRAPPER[fmi_version]} (through unit_core.c;\n"
+        "  compiled alone they add nothing);\n"
         "- link the C math library (-lm): the equations call sin, cos and sqrt. With FMPy:\n"
         "    fmpy.build.build_platform_binary(folder,\n"
         '        cmake_options={"CMAKE_C_STANDARD_LIBRARIES": "-lm"})\n'
