@@ -8,7 +8,7 @@ subpackages are those layers, lowest first:
 A module may import from its own layer and the layers below it, at module level or inside
 a function alike. ``fmubeam/__init__.py`` (the front door, which re-exports the public
 API) and ``fmubeam/__main__.py`` stand above every layer. No module is much longer than
-800 lines.
+800 lines, and neither is a C file of the units (the official FMI headers aside).
 """
 
 from __future__ import annotations
@@ -96,6 +96,15 @@ def test_the_check_sees_a_climbing_import(tmp_path: Path) -> None:
 
 def test_no_module_is_over_800_lines() -> None:
     lengths = {name: path.read_text(encoding="utf-8").count("\n") for name, path in MODULES.items()}
+    assert {name: n for name, n in lengths.items() if n > LONGEST_MODULE} == {}
+
+
+def test_no_c_file_is_over_800_lines() -> None:
+    """The C of the units and the stepping loops is split by concern like the Python."""
+    sources = [*PACKAGE.rglob("*.c"), *PACKAGE.rglob("*.h")]
+    own = [p for p in sources if "include" not in p.relative_to(PACKAGE).parts]
+    assert len(own) > 10  # the wrappers, the core and its parts, the solvers, the stepper
+    lengths = {str(p.relative_to(PACKAGE)): p.read_text(encoding="utf-8").count("\n") for p in own}
     assert {name: n for name, n in lengths.items() if n > LONGEST_MODULE} == {}
 
 
