@@ -314,11 +314,35 @@ def test_an_automatic_axial_basis_switch_is_logged(caplog: pytest.LogCaptureFixt
         model = build_model("kane", tip=TipBody(mass=1.0), modes=Modes(inplane=2, axial=2))
     assert model.summary.axial_basis == "complete"
     (record,) = [r for r in caplog.records if "axial basis" in r.getMessage()]
-    assert record.levelno == logging.INFO and "'rod' to 'complete'" in record.getMessage()
+    assert record.levelno == logging.INFO and "took 'complete'" in record.getMessage()
     caplog.clear()
     with caplog.at_level(logging.INFO, logger="fmubeam.model.assembly"):
         build_model("kane", modes=Modes(inplane=2, axial=2))  # no tip: no switch
     assert not [r for r in caplog.records if "axial basis" in r.getMessage()]
+
+
+def test_axial_bases_and_fields_are_registered_types() -> None:
+    """Each axial basis and field is one registered class owning its name and behaviour; a
+    wrong name is refused naming the allowed ones; the modal shapes are the closed forms."""
+    from fmubeam.model.axial import AXIAL_BASES, AXIAL_FIELDS, axial_basis, axial_field
+    from fmubeam.model.modes import axial_shapes
+
+    assert set(AXIAL_BASES) == {"auto", "rod", "complete", "strain"}
+    assert set(AXIAL_FIELDS) == {"auto", "dynamic", "quasi_static"}
+    assert axial_field("quasi_static").quasi_static and not axial_field("auto").quasi_static
+    assert axial_basis("strain").pointwise and not axial_basis("complete").pointwise
+    with pytest.raises(ValueError, match="allowed: auto, rod, complete, strain"):
+        Modes(axial_basis="modal")
+    with pytest.raises(ValueError, match="allowed: auto, dynamic, quasi_static"):
+        Modes(axial_field="static")
+    with pytest.raises(ValueError, match="no modal shapes; allowed: rod, complete"):
+        axial_shapes(2, np.array([0.5]), "strain")
+    # fixed-free rod: ψ(0) = 0, ψ'(1) = 0; the complete set holds them at its odd indices
+    psi, slope = axial_shapes(3, np.array([0.0, 1.0]), "rod")
+    assert np.abs(psi[:, 0]).max() == 0.0 and np.abs(slope[:, 1]).max() < 1e-14 * 5 * np.pi
+    rod = axial_shapes(3, np.linspace(0, 1, 7), "rod")
+    complete = axial_shapes(6, np.linspace(0, 1, 7), "complete")
+    assert np.allclose(complete[:, ::2], rod, rtol=0, atol=1e-14 * 5 * np.pi)
 
 
 def test_hub_kinds_are_registered_types_that_own_their_keys_and_checks() -> None:

@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from fmubeam.model import appendage, formulations
+from fmubeam.model.axial import AUTO, AxialBasis, axial_basis
 from fmubeam.model.beam import BeamProperties, Damping, preset
 from fmubeam.model.condensation import QuasiStatic, motion_rates, quasi_static_solution
 from fmubeam.model.contract import Mechanics, Model, ModelOrigin, Variable
@@ -60,7 +61,12 @@ from fmubeam.model.outputs import (
 )
 from fmubeam.model.parameters import check_fixed, parameter
 from fmubeam.model.point_assembly import expanded, point_mechanics_of
-from fmubeam.model.pointwise import AxialTreatment, axial_treatment, strain_basis_energies
+from fmubeam.model.pointwise import (
+    KINEMATICS,
+    AxialTreatment,
+    axial_treatment,
+    strain_basis_energies,
+)
 from fmubeam.model.summary import describe, summarize
 from fmubeam.model.tip import TipBody
 
@@ -90,22 +96,20 @@ class Request:
 
     @property
     def treatment(self) -> AxialTreatment:
-        """The axial basis and whether the axial coordinates are states. The mass-point stage
-        carries a tip body, damping or a mount only with the exact kinematics: "auto" then
-        takes the complete modal basis for the DF-1 formulations."""
-        modes = self.modes
+        """The axial basis and whether the axial coordinates are states ("auto" resolved by
+        :meth:`fmubeam.model.axial.AutoBasis.choose`)."""
+        return axial_treatment(self.spec, replace(self.modes, axial_basis=self.auto_basis[0].name))
+
+    @property
+    def auto_basis(self) -> tuple[AxialBasis, str | None]:
+        """The requested basis, or the one "auto" takes and why when not its plain default."""
+        requested = axial_basis(self.modes.axial_basis)
+        if not requested.automatic:
+            return requested, None
         appended = any(x is not None for x in (self.beam.tip, self.beam.damping, self.hub.mount))
-        if (
-            appended
-            and modes.axial_basis == "auto"
-            and self.spec.axial_strain
-            in (
-                "moderate",
-                "green",
-            )
-        ):
-            modes = replace(modes, axial_basis="complete")
-        return axial_treatment(self.spec, modes)
+        loaded = self.beam.tip is not None and self.beam.tip.mass > 0
+        strain = self.spec.axial_strain
+        return AUTO.choose(strain, strain in KINEMATICS, appended, loaded)
 
     @property
     def counts(self) -> tuple[int, int, int]:
@@ -238,19 +242,13 @@ def declare_symbols(request: Request) -> tuple[BeamSymbols, _Parameters]:
         alpha = ca.vertcat(0, 0, alpha[2])
         accel = ca.SX.zeros(3)
     basis = request.treatment.basis
-    loaded = request.beam.tip is not None and request.beam.tip.mass > 0
-    if request.modes.axial_basis == "auto" and basis == "rod" and loaded:
-        basis = "complete"  # the tension of a tip mass needs a strain at the tip
-    chosen = axial_treatment(request.spec, request.modes).basis
-    if na and basis != chosen:
+    chosen, reason = request.auto_basis
+    if na and reason:
         logger.info(
-            "%s: axial basis 'auto' switched from %r to %r: %s",
+            "%s: axial basis 'auto' took %r: %s",
             request.name or request.spec.key,
-            chosen,
-            basis,
-            "a tip mass's tension needs a strain at the tip"
-            if loaded and chosen == "rod"
-            else "the strain basis carries no tip body, damping or mount",
+            chosen.name,
+            reason,
         )
     symbols = BeamSymbols(
         beam=request.beam,
@@ -281,7 +279,7 @@ def energies_of(spec: Formulation, symbols: BeamSymbols) -> BeamEnergies:
     (:func:`fmubeam.model.appendage.with_tip_body`)."""
     if spec.energies:
         energies = spec.energies(symbols)
-    elif symbols.axial_basis == "strain":
+    elif symbols.axial_basis and axial_basis(symbols.axial_basis).pointwise:
         energies = strain_basis_energies(spec.axial_strain)(symbols)
     else:
         energies = modal_energies(spec, symbols)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from fmubeam.model.axial import ROD
 from fmubeam.model.formulations.base import Formulation
 from fmubeam.model.formulations.context import BeamEnergies, BeamSymbols, StiffeningContext
 from fmubeam.model.kinematics import (
@@ -35,7 +36,7 @@ def beam_fields(spec: Formulation, symbols: BeamSymbols) -> BeamFields:
     """The displacement fields of the formulation's kinematics at the quadrature points."""
     quad = symbols.quadrature
     na, nb = symbols.qa.numel(), max(symbols.qv.numel(), symbols.qw.numel())
-    basis = symbols.axial_basis or "rod"
+    basis = symbols.axial_basis or ROD.name
     psi = axial_shapes(max(na, 1), quad.xi, basis)[:, :na]
     psi_tip = axial_shapes(max(na, 1), np.array([1.0]), basis)[:, :na, 0]
     phi = bending_shapes(nb, quad.xi)

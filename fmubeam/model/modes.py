@@ -15,6 +15,8 @@ from functools import cache
 import numpy as np
 from scipy.optimize import brentq
 
+from fmubeam.model.axial import axial_basis, axial_field
+
 MAX_MODES = 40
 
 
@@ -112,15 +114,6 @@ def corrected_bending_shapes(count: int, xi: np.ndarray, tip_loads: bool = False
     return np.stack(previous, axis=1)
 
 
-AXIAL_BASES = ("rod", "complete")  # modal bases of the axial displacement
-# What ``Modes.axial_basis`` may be: a displacement basis, "strain" (the axial strain is the
-# discretised field and u follows from it, :mod:`fmubeam.model.pointwise`), or "auto".
-MODES_AXIAL_BASES = ("auto", *AXIAL_BASES, "strain")
-# How the axial coordinates move: as states ("dynamic"), as algebraic unknowns of their
-# quasi-static equation (:mod:`fmubeam.model.condensation`), or "auto".
-AXIAL_FIELDS = ("auto", "dynamic", "quasi_static")
-
-
 def axial_shapes(count: int, xi: np.ndarray, basis: str = "rod") -> np.ndarray:
     """Axial shapes: array (2, count, len(xi)) of ψ and ψ'.
 
@@ -132,11 +125,8 @@ def axial_shapes(count: int, xi: np.ndarray, basis: str = "rod") -> np.ndarray:
     """
     if not 1 <= count <= MAX_MODES:
         raise ValueError(f"number of axial modes must be 1..{MAX_MODES}, got {count}")
-    if basis not in AXIAL_BASES:
-        raise ValueError(f"unknown axial basis {basis!r}; allowed: {', '.join(AXIAL_BASES)}")
+    k = axial_basis(basis).wavenumbers(count)
     xi = np.asarray(xi, dtype=float)
-    index = np.arange(1, count + 1)
-    k = ((2 * index - 1) if basis == "rod" else index) * np.pi / 2
     return np.stack([np.sin(np.outer(k, xi)), k[:, None] * np.cos(np.outer(k, xi))])
 
 
@@ -189,7 +179,7 @@ class Modes:
     ``axial`` is ignored by formulations without an axial coordinate; ``outofplane = 0``
     gives a planar model (no w, no out-of-plane loads). ``axial_basis`` and
     ``axial_field`` say how the axial field is discretised and whether its coordinates are
-    states (:data:`MODES_AXIAL_BASES`, :data:`AXIAL_FIELDS`; "auto" picks, per formulation,
+    states (registered in :mod:`fmubeam.model.axial`; "auto" picks, per formulation,
     what :func:`fmubeam.model.pointwise.axial_treatment` documents).
     """
 
@@ -200,14 +190,8 @@ class Modes:
     axial_field: str = "auto"
 
     def __post_init__(self) -> None:
-        if self.axial_basis not in MODES_AXIAL_BASES:
-            raise ValueError(
-                f"unknown axial basis {self.axial_basis!r}; allowed: {', '.join(MODES_AXIAL_BASES)}"
-            )
-        if self.axial_field not in AXIAL_FIELDS:
-            raise ValueError(
-                f"unknown axial field {self.axial_field!r}; allowed: {', '.join(AXIAL_FIELDS)}"
-            )
+        axial_basis(self.axial_basis)  # a ValueError naming the allowed ones
+        axial_field(self.axial_field)
         for key in ("inplane", "outofplane", "axial"):
             value = getattr(self, key)
             if not isinstance(value, int) or isinstance(value, bool):

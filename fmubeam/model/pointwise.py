@@ -60,6 +60,7 @@ from typing import Protocol
 import casadi as ca
 import numpy as np
 
+from fmubeam.model.axial import AUTO, axial_basis, axial_field
 from fmubeam.model.formulations.context import BeamEnergies, BeamSymbols
 from fmubeam.model.kinematics import polynomial_shape
 from fmubeam.model.modes import axial_shapes, bending_shapes, corrected_bending_shapes
@@ -638,18 +639,18 @@ def axial_treatment(formulation, modes) -> AxialTreatment:
     if not formulation.has_axial_field:
         return AxialTreatment(None, None, False)
     basis = modes.axial_basis
-    if basis == "auto":
-        basis = "strain" if strain in KINEMATICS else "rod"
-    if basis == "strain" and strain not in KINEMATICS:
+    if axial_basis(basis).automatic:
+        basis = AUTO.choose(strain, strain in KINEMATICS, False, False)[0].name
+    if axial_basis(basis).pointwise and strain not in KINEMATICS:
         raise ValueError(
             f"formulation {formulation.key!r} (axial strain {strain!r}) cannot take "
             f'axial_basis = "strain"; allowed: auto, rod, complete (the strain basis exists '
             f"for the strains {', '.join(KINEMATICS)})"
         )
-    if strain == "exact" and basis != "strain":
+    if strain == "exact" and not axial_basis(basis).pointwise:
         raise ValueError(
             f"formulation {formulation.key!r} discretises the axial strain: axial_basis must "
             f'be "auto" or "strain", got {modes.axial_basis!r}'
         )
-    quasi_static = modes.axial_field == "quasi_static"
-    return AxialTreatment(basis, strain if basis == "strain" else None, quasi_static)
+    quasi_static = axial_field(modes.axial_field).quasi_static
+    return AxialTreatment(basis, strain if axial_basis(basis).pointwise else None, quasi_static)

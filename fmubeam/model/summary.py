@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from fmubeam.model.axial import DYNAMIC, QUASI_STATIC
 from fmubeam.model.contract import BeamSummary
 
 if TYPE_CHECKING:
@@ -47,7 +48,7 @@ def summarize(
         outofplane=nw,
         axial=na,
         axial_basis=symbols.axial_basis,
-        axial_field=("quasi_static" if mechanics.algebraic else "dynamic") if na else None,
+        axial_field=(QUASI_STATIC if mechanics.algebraic else DYNAMIC).name if na else None,
         fixed=fixed,
         tip=request.beam.tip,
         damping=request.beam.damping,

@@ -19,9 +19,10 @@ import numpy as np
 
 from fmubeam.fmu.solver import SOLVER_PARAMETERS, SolverMethod, SolverSettings
 from fmubeam.model import formulations
+from fmubeam.model.axial import AXIAL_BASES, AXIAL_FIELDS
 from fmubeam.model.beam import PRESETS, BeamProperties, Damping
 from fmubeam.model.hub import DRIVES, HUB_KINDS, KINDS, SPINUP, HubMotion, hub_kind
-from fmubeam.model.modes import AXIAL_FIELDS, MAX_MODES, MODES_AXIAL_BASES, Modes
+from fmubeam.model.modes import MAX_MODES, Modes
 from fmubeam.model.mount import Mount
 from fmubeam.model.outputs import ALL_OUTPUTS
 from fmubeam.model.parameters import PARAMETER_NAMES
@@ -306,8 +307,8 @@ def _read_modes(check: _Checker, data: dict) -> Modes:
         key: check.integer(table, f"modes.{key}", getattr(defaults, key), 0, MAX_MODES)
         for key in keys[:3]
     }
-    basis = check.choice(table, "modes.axial_basis", MODES_AXIAL_BASES, defaults.axial_basis)
-    field = check.choice(table, "modes.axial_field", AXIAL_FIELDS, defaults.axial_field)
+    basis = check.choice(table, "modes.axial_basis", tuple(AXIAL_BASES), defaults.axial_basis)
+    field = check.choice(table, "modes.axial_field", tuple(AXIAL_FIELDS), defaults.axial_field)
     if modes["inplane"] + modes["outofplane"] == 0:
         raise SceneError(
             f"{check.source}: modes: inplane = outofplane = 0: allowed: at least one bending mode"
