@@ -12,7 +12,9 @@
 
 from __future__ import annotations
 
+import math
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,14 +22,18 @@ import pytest
 from fmubeam.cli import main
 from fmubeam.studies import metrics
 from fmubeam.studies.cosim import cosimulate, read_ssp
+from fmubeam.studies.spacecraft.craft import CraftDesign
 from fmubeam.studies.spacecraft.pointing import (
+    RUNS,
+    Run,
+    StudyOutcome,
     attitude,
     coupling_error,
     jitter_study,
     measure,
     slew3d_study,
 )
-from fmubeam.studies.spacecraft.pointing_report import agreement
+from fmubeam.studies.spacecraft.pointing_report import agreement, write_report
 from fmubeam.studies.spacecraft.study import run_study
 from tests.ssp_tools import run_fmpy, run_libcosim
 
@@ -133,3 +139,16 @@ def test_jitter_of_the_flexible_craft_exceeds_the_rigid_one(tmp_path):
     assert flexible > 2 * outcome.figures["rigid"]["jitter"]
     found = agreement(outcome)
     assert all(ok for _, _, ok in found.values()), found
+
+
+def test_the_report_states_the_numbers_the_study_used(tmp_path):
+    """The report's prose comes from the study: a start attitude and rate, array count and
+    imbalance other than the shipped ones appear as given (no run needed)."""
+    start = {"bus.q[1]": math.cos(0.1), "bus.q[2]": math.sin(0.1), "bus.omega[3]": 0.01}
+    study = replace(slew3d_study(CraftDesign(arrays=3)), start_values={"bus": start})
+    outcome = StudyOutcome(study, {label: Run(label, failure="not run") for label in RUNS})
+    text = write_report(outcome, tmp_path / "report.md").read_text()
+    assert "from ω = (0, 0, 0.01) rad/s at (0.995004, 0.0998334, 0, 0)" in text
+    assert "about (1, 1, 1)/√3 of a bus with 3 flexible solar arrays" in text
+    assert "(1, 0, 0, 0)" not in text
+    assert "imbalance of 0.002 kg·m²" in jitter_study(imbalance=2e-3).description

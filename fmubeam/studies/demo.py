@@ -93,8 +93,10 @@ def run_demo(
     scene_path: str | Path = DEFAULT_SCENE,
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
+    fmi_version: int = 2,
 ) -> DemoResult:
-    """Build, run and plot Kane's spin-up for the chosen formulations (default: the scene's)."""
+    """Build, run and plot Kane's spin-up for the chosen formulations (default: the scene's)
+    as FMI ``fmi_version`` units (2 or 3)."""
     started = time.perf_counter()
     scene = load_scene(scene_path)
     if formulation_keys:
@@ -113,7 +115,9 @@ def run_demo(
         scene = replace(
             scene, stop_time=stop_time, output_interval=min(scene.output_interval, stop_time)
         )
-    units = build_scene_units(scene, cache_dir=cache_dir, progress=progress)
+    units = build_scene_units(
+        scene, cache_dir=cache_dir, progress=progress, fmi_version=fmi_version
+    )
     simulate_scene(scene, units, progress=progress)
     summaries = [summarize(scene, unit) for unit in units.values()]
 
@@ -121,10 +125,10 @@ def run_demo(
     output.mkdir(parents=True, exist_ok=True)
     if progress:
         progress("writing figure, CSV and report")
-    figure = plot_demo(scene, units, summaries, output / "demo.png")
+    figure = plot_demo(scene, units, summaries, output / "demo.png", fmi_version)
     table = write_csv(units, output / "demo.csv")
     seconds = time.perf_counter() - started
-    report = write_report(scene, summaries, output / "report.md", seconds)
+    report = write_report(scene, summaries, output / "report.md", seconds, fmi_version)
     return DemoResult(scene, units, summaries, figure, table, report, seconds)
 
 
@@ -158,7 +162,11 @@ def _style(key: str, index: int) -> dict:
 
 
 def plot_demo(
-    scene: Scene, units: dict[str, UnitRun], summaries: list[Summary], path: Path
+    scene: Scene,
+    units: dict[str, UnitRun],
+    summaries: list[Summary],
+    path: Path,
+    fmi_version: int,
 ) -> Path:
     """The two-panel figure: tip deflection of every formulation, and the hub rate."""
     import matplotlib
@@ -234,7 +242,7 @@ def plot_demo(
         f"Beam {scene.beam.name} spun up to Ω_s = {scene.hub.Omega_s:g} rad/s in "
         f"T_s = {scene.hub.T_s:g} s: "
         f"{'every formulation' if len(units) == len(formulations.KEYS) else 'formulations'}"
-        " as FMI 2.0 units, run by FMPy",
+        f" as FMI {fmi_version}.0 units, run by FMPy",
         fontsize=11,
     )
     top.legend(
@@ -322,7 +330,9 @@ def _zoom_on_peak(axes, units, by_key, peak: Summary) -> None:
     )
 
 
-def write_report(scene: Scene, summaries: list[Summary], path: Path, seconds: float) -> Path:
+def write_report(
+    scene: Scene, summaries: list[Summary], path: Path, seconds: float, fmi_version: int
+) -> Path:
     """A short Markdown report: the table of peaks, residual vibration and times."""
     lines = [
         f"# {scene.description or scene.name}",
@@ -332,7 +342,7 @@ def write_report(scene: Scene, summaries: list[Summary], path: Path, seconds: fl
         f"up to Ω_s = {scene.hub.Omega_s:g} rad/s in T_s = {scene.hub.T_s:g} s, "
         f"{scene.stop_time:g} s simulated; modes: {scene.modes.inplane} in-plane, "
         f"{scene.modes.axial} axial (where the formulation has an axial field). Each "
-        "formulation is an FMI 2.0 unit run by FMPy.",
+        f"formulation is an FMI {fmi_version}.0 unit run by FMPy.",
         "",
         "![tip deflection](demo.png)",
         "",

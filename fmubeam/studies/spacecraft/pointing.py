@@ -89,16 +89,34 @@ class PointingStudy:
         values.setdefault("controller", {}).update(reference_start_values(self.commanded))
         return values
 
+    def bus_start(self, state: str) -> tuple[float, ...]:
+        """Start values of the bus unit's states ``bus.<state>[i]`` (``"q"``: the attitude,
+        ``"omega"``: the body rate): the model's, or the study's where it sets them."""
+        given = self.unit_start_values().get("bus", {})
+        states = self.design.models()["bus"].states
+        prefix = f"bus.{state}["
+        return tuple(given.get(v.name, v.start) for v in states if v.name.startswith(prefix))
+
+
+def axis_text(axis: tuple[float, ...]) -> str:
+    """An axis as written, with its normalisation: (1, 1, 1)/√3."""
+    components = ", ".join(f"{a:g}" for a in axis)
+    square = sum(a * a for a in axis)
+    return f"({components})" if square == 1 else f"({components})/√{square:g}"
+
 
 def slew3d_study(design: CraftDesign | None = None) -> PointingStudy:
-    """Eigen-axis slew by 0.5 rad about (1, 1, 1)/√3 from rest, with two flexible arrays."""
+    """Eigen-axis slew by :data:`SLEW_ANGLE` about :data:`SLEW_AXIS` from rest, with the
+    design's flexible arrays."""
+    design = design or CraftDesign()
     return PointingStudy(
         name="slew3d",
         description=(
-            f"eigen-axis slew by {SLEW_ANGLE} rad about (1, 1, 1)/√3 of a bus with two "
-            "flexible solar arrays, star tracker and gyro, four reaction wheels"
+            f"eigen-axis slew by {SLEW_ANGLE:g} rad about {axis_text(SLEW_AXIS)} of a bus with "
+            f"{design.arrays} flexible solar arrays, star tracker and gyro, {design.wheels} "
+            "reaction wheels"
         ),
-        design=design or CraftDesign(),
+        design=design,
         commanded=eigen_axis_rotation(SLEW_AXIS, SLEW_ANGLE),
         stop_time=80.0,
         settle_band=1e-3,
@@ -106,11 +124,13 @@ def slew3d_study(design: CraftDesign | None = None) -> PointingStudy:
     )
 
 
-def jitter_study(design: CraftDesign | None = None, wheel_speed: float = 3.0) -> PointingStudy:
+def jitter_study(
+    design: CraftDesign | None = None, wheel_speed: float = 3.0, imbalance: float = 1e-3
+) -> PointingStudy:
     """Fine pointing at the start attitude while wheel 1, spinning at ``wheel_speed``
-    (rad/s relative to the bus) with a dynamic imbalance, shakes the craft; the four wheels
-    are biased at ±``wheel_speed`` in the null space of the mounting matrix (no net
-    momentum), so that the disturbance turns near the arrays' first bending frequency."""
+    (rad/s relative to the bus) with a dynamic ``imbalance`` (kg·m²), shakes the craft; the
+    four wheels are biased at ±``wheel_speed`` in the null space of the mounting matrix (no
+    net momentum), so that the disturbance turns near the arrays' first bending frequency."""
     design = design or CraftDesign()
     if design.wheels != 4:
         raise ValueError("the jitter study biases four wheels in the null space; give wheels=4")
@@ -118,8 +138,8 @@ def jitter_study(design: CraftDesign | None = None, wheel_speed: float = 3.0) ->
     return PointingStudy(
         name="jitter",
         description=(
-            f"fine pointing with wheel 1 at {wheel_speed} rad/s carrying a dynamic imbalance "
-            "of 1e-3 kg·m², a bus with two flexible solar arrays"
+            f"fine pointing with wheel 1 at {wheel_speed:g} rad/s carrying a dynamic imbalance "
+            f"of {imbalance:g} kg·m², a bus with {design.arrays} flexible solar arrays"
         ),
         design=design,
         commanded=(1.0, 0.0, 0.0, 0.0),
@@ -128,7 +148,7 @@ def jitter_study(design: CraftDesign | None = None, wheel_speed: float = 3.0) ->
         window=(30.0, 60.0),
         start_values={
             "wheels": {
-                "wheel[1].imbalance": 1e-3,
+                "wheel[1].imbalance": imbalance,
                 **{f"wheel[{i + 1}].Omega": speed for i, speed in enumerate(biased)},
             }
         },

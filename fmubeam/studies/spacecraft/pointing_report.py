@@ -7,7 +7,8 @@ co-simulation agrees with the monolithic run within it:
 - pointing error, jitter: within the pointing-error coupling error (the largest sampled
   angle and the RMS of the angle's variation cannot differ by more than the largest
   difference of the two angle histories);
-- peak rate: within √3 times the largest rate-component difference; peak wheel speed and
+- peak rate: within √3 (the number of rate components) times the largest rate-component
+  difference; peak wheel speed and
   tip deflection: within theirs;
 - settling time: the monolithic run stays within the band plus the coupling error from
   the co-simulation's settling time on.
@@ -32,10 +33,11 @@ UNITS = {
     "peak wheel speed": "rad/s",
     "peak tip deflection": "m",
 }
+RATE_COMPONENTS = 3  # the body rate's: its norm differs by at most √3 × the largest component's
 TOLERANCE = {  # which coupling error bounds a figure's difference, and by what factor
     "pointing error": ("pointing error", 1.0),
     "jitter": ("pointing error", 1.0),
-    "peak rate": ("rate", math.sqrt(3.0)),
+    "peak rate": ("rate", math.sqrt(RATE_COMPONENTS)),
     "peak wheel speed": ("wheel speed", 1.0),
     "peak tip deflection": ("tip deflection", 1.0),
 }
@@ -74,9 +76,12 @@ def write_report(outcome: StudyOutcome, path: str | os.PathLike) -> Path:
     study = outcome.study
     lines = [f"# {study.name}", "", study.description + ".", ""]
     q = ", ".join(f"{v:.6g}" for v in study.commanded)
+    q0 = ", ".join(f"{v:.6g}" for v in study.bus_start("q"))
+    rate = study.bus_start("omega")
+    start = "rest" if not any(rate) else "ω = (" + ", ".join(f"{v:.6g}" for v in rate) + ") rad/s"
     lines += [
-        f"Commanded attitude q = ({q}) (scalar first, body to inertial), from rest at "
-        "(1, 0, 0, 0). Settled: pointing error within "
+        f"Commanded attitude q = ({q}) (scalar first, body to inertial), from {start} at "
+        f"({q0}). Settled: pointing error within "
         f"{study.settle_band:g} rad; pointing error and jitter measured over "
         f"{study.window[0]:g}–{study.window[1]:g} s.",
         "",
@@ -138,7 +143,8 @@ def write_report(outcome: StudyOutcome, path: str | os.PathLike) -> Path:
             verdict = "within" if all(ok for _, _, ok in agreed.values()) else "NOT all within"
             lines.append(
                 f"The co-simulation's figures agree with the monolithic ones {verdict} it "
-                "(peak rate: √3 × the rate error; settling time: the monolithic run stays "
+                f"(peak rate: √{RATE_COMPONENTS} × the rate error; settling time: the "
+                "monolithic run stays "
                 "within the band plus the pointing-error coupling error from the "
                 "co-simulation's settling time on)."
             )
