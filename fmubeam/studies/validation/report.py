@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fmubeam.model.axial import COMPLETE, ROD
 from fmubeam.studies import metrics
 
 if TYPE_CHECKING:
@@ -269,7 +270,7 @@ def _reading(study: Study) -> list[str]:
         "the in-plane bending has negative stiffness and the tip runs away (largest |tip v| "
         f"by {study.settings.stop_time:g} s: {'; '.join(conventional)})."
     )
-    rod, complete = study.locking.get("rod", {}), study.locking.get("complete", {})
+    rod, complete = study.locking.get(ROD.name, {}), study.locking.get(COMPLETE.name, {})
     if rod and complete:
 
         def row(values: dict[int, Measures]) -> str:
@@ -408,7 +409,7 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
             ]
             lines.append(f"| {key} | " + " | ".join(cells) + " |")
         lines.append("")
-    if study.locking.get("rod"):
+    if study.locking.get(ROD.name):
         plot_locking(study, figures / "locking.png")
         lines += [
             "## Membrane locking of DF-1 with rod axial modes",

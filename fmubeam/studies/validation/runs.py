@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fmubeam.model.axial import COMPLETE, ROD
 from fmubeam.studies import metrics
 
 if TYPE_CHECKING:
@@ -224,7 +225,7 @@ def _unit_requests(settings: StudySettings) -> list[UnitRequest]:
                 requests.append(
                     UnitRequest(key, settings.modes(key, count), MODES_CASE, (run,), **common)
                 )
-        for basis in ("rod", "complete"):
+        for basis in (ROD.name, COMPLETE.name):
             for count in settings.locking_axial_counts:
                 modes = Modes(
                     inplane=settings.locking_inplane_modes, axial=count, axial_basis=basis
@@ -315,13 +316,13 @@ def _assemble(
     runs: dict[str, dict[str, RunResult]] = {key: {} for key in settings.cases}
     measures: dict[str, dict[str, Measures]] = {key: {} for key in settings.cases}
     mode_runs: dict[str, dict[int, Measures]] = {}
-    locking: dict[str, dict[int, Measures]] = {"rod": {}, "complete": {}}
+    locking: dict[str, dict[int, Measures]] = {ROD.name: {}, COMPLETE.name: {}}
     failures = []
     build_seconds: dict[tuple, float] = {}
     run_seconds = 0.0
     for result in results:
         # the spin-up cases share a unit; modes "auto" and the basis it picks are one unit
-        modes = replace(result.modes, axial_basis=result.axial_basis or "rod")
+        modes = replace(result.modes, axial_basis=result.axial_basis or ROD.name)
         unit = (result.formulation, modes, result.request.free_hub)
         build_seconds[unit] = result.build_seconds
         run_seconds += result.run_seconds
