@@ -94,9 +94,11 @@ def run_demo(
     cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
     figure_format: str = "png",
+    fmi_version: int = 2,
 ) -> DemoResult:
-    """Build, run and plot Kane's spin-up for the chosen formulations (default: the scene's);
-    the figure is ``demo.<figure_format>`` (png, svg or pdf)."""
+    """Build, run and plot Kane's spin-up for the chosen formulations (default: the scene's)
+    as FMI ``fmi_version`` units (2 or 3); the figure is ``demo.<figure_format>`` (png, svg or
+    pdf)."""
     started = time.perf_counter()
     scene = load_scene(scene_path)
     if formulation_keys:
@@ -115,7 +117,9 @@ def run_demo(
         scene = replace(
             scene, stop_time=stop_time, output_interval=min(scene.output_interval, stop_time)
         )
-    units = build_scene_units(scene, cache_dir=cache_dir, progress=progress)
+    units = build_scene_units(
+        scene, cache_dir=cache_dir, progress=progress, fmi_version=fmi_version
+    )
     simulate_scene(scene, units, progress=progress)
     summaries = [summarize(scene, unit) for unit in units.values()]
 
@@ -123,10 +127,10 @@ def run_demo(
     output.mkdir(parents=True, exist_ok=True)
     if progress:
         progress("writing figure, CSV and report")
-    figure = plot_demo(scene, units, summaries, output / f"demo.{figure_format}")
+    figure = plot_demo(scene, units, summaries, output / f"demo.{figure_format}", fmi_version)
     table = write_csv(units, output / "demo.csv")
     seconds = time.perf_counter() - started
-    report = write_report(scene, summaries, output / "report.md", seconds, figure.name)
+    report = write_report(scene, summaries, output / "report.md", seconds, fmi_version, figure.name)
     return DemoResult(scene, units, summaries, figure, table, report, seconds)
 
 
@@ -161,7 +165,11 @@ def _style(key: str, index: int) -> dict:
 
 
 def plot_demo(
-    scene: Scene, units: dict[str, UnitRun], summaries: list[Summary], path: Path
+    scene: Scene,
+    units: dict[str, UnitRun],
+    summaries: list[Summary],
+    path: Path,
+    fmi_version: int,
 ) -> Path:
     """The two-panel figure: tip deflection of every formulation, and the hub rate."""
     import matplotlib
@@ -237,7 +245,7 @@ def plot_demo(
         f"Beam {scene.beam.name} spun up to Ω_s = {scene.hub.Omega_s:g} rad/s in "
         f"T_s = {scene.hub.T_s:g} s: "
         f"{'every formulation' if len(units) == len(formulations.KEYS) else 'formulations'}"
-        " as FMI 2.0 units, run by FMPy",
+        f" as FMI {fmi_version}.0 units, run by FMPy",
         fontsize=11,
     )
     top.legend(
@@ -326,7 +334,12 @@ def _zoom_on_peak(axes, units, by_key, peak: Summary) -> None:
 
 
 def write_report(
-    scene: Scene, summaries: list[Summary], path: Path, seconds: float, figure: str = "demo.png"
+    scene: Scene,
+    summaries: list[Summary],
+    path: Path,
+    seconds: float,
+    fmi_version: int,
+    figure: str = "demo.png",
 ) -> Path:
     """A short Markdown report: the table of peaks, residual vibration and times."""
     lines = [
@@ -337,7 +350,7 @@ def write_report(
         f"up to Ω_s = {scene.hub.Omega_s:g} rad/s in T_s = {scene.hub.T_s:g} s, "
         f"{scene.stop_time:g} s simulated; modes: {scene.modes.inplane} in-plane, "
         f"{scene.modes.axial} axial (where the formulation has an axial field). Each "
-        "formulation is an FMI 2.0 unit run by FMPy.",
+        f"formulation is an FMI {fmi_version}.0 unit run by FMPy.",
         "",
         f"![tip deflection]({figure})",
         "",
