@@ -42,7 +42,7 @@ import numpy as np
 import scipy.linalg
 
 from fmubeam.runtime.instance import UnitCallError, UnitInstance, UnitLoadError
-from fmubeam.studies.cosim.system import System, _check_method
+from fmubeam.studies.cosim.system import System, check_method
 
 log = logging.getLogger(__name__)
 
@@ -246,7 +246,7 @@ def step_matrix(
 ) -> np.ndarray:
     """The linear map of one macro step, ``(x, vₙ, vₙ₋₁) → (x⁺, vₙ₊₁, vₙ)``; ``step`` is
     the macro step or each unit's ``(Φ, Γ)`` for it."""
-    _check_method(method, extrapolation)
+    check_method(method, extrapolation)
     order = list(order or linears)
     units = list(linears)
     offsets, n = {}, 0
