@@ -25,6 +25,7 @@ from fmubeam.studies.cosim import (
     System,
     cosimulate,
     parameter_file,
+    read_csv,
     read_ssp,
     write_ssp,
 )
@@ -219,12 +220,18 @@ def options_without(options: dict) -> dict:
 def test_cosim_command_writes_csv_and_figure(units, monolithic, tmp_path, capsys):
     ssp = write_ssp(spacecraft.spinup_system(units, TORQUE, 0.5, 0.01), tmp_path / "spin.ssp")
     output = tmp_path / "out"
-    assert main(["cosim", str(ssp), "--method", "gauss-seidel", "-o", str(output)]) == 0
-    table = np.genfromtxt(output / "result.csv", delimiter=",", names=True)
+    command = ["cosim", str(ssp), "--method", "gauss-seidel", "-o", str(output), "--format", "svg"]
+    assert main(command) == 0
+    header = (output / "result.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time [s]" and "bus.bus.omega [rad/s]" in header
+    assert "appendage_a.tip.v [m]" in header
+    table = read_csv(output / "result.csv")
     assert len(table) == 51
     expected = monolithic["hub.omega"][round(0.5 / REFERENCE_INTERVAL)]
-    assert table["busbusomega"][-1] == pytest.approx(expected, rel=0.02)
-    assert (output / "cosim.png").stat().st_size > 10_000
+    assert table["bus.bus.omega"][-1] == pytest.approx(expected, rel=0.02)
+    assert (output / "cosim.svg").read_text().lstrip().startswith("<?xml")
+    # not a terminal: plain progress lines
+    assert "cosim spinup: [100/100 percents" in capsys.readouterr().err
     capsys.readouterr()
     assert main(["cosim", str(tmp_path / "none.ssp"), "-o", str(output)]) == 2
     assert "no such file or built-in system" in capsys.readouterr().err
@@ -247,8 +254,8 @@ def test_cosim_command_keeps_the_partial_result_and_the_reason_when_a_unit_fails
     assert "unit 'appendage_a' failed to step" in reason
     assert reason.strip() in streams.err and "kept the result up to" in streams.err
     assert "failed" not in streams.out
-    table = np.genfromtxt(output / "result.csv", delimiter=",", names=True)
-    assert 0.0 < table["time"][-1] < 20.0 and np.all(np.isfinite(table["busbusomega"]))
+    table = read_csv(output / "result.csv")
+    assert 0.0 < table["time"][-1] < 20.0 and np.all(np.isfinite(table["bus.bus.omega"]))
 
 
 def test_gyro_bias_offsets_the_final_attitude_by_kd_bias_over_kp(craft_units):

@@ -23,7 +23,14 @@ import pytest
 
 from fmubeam.cli import EXIT_OK, main
 from fmubeam.studies import spacecraft
-from fmubeam.studies.cosim import MASTER_ANNOTATION, System, cosimulate, read_ssp, write_ssp
+from fmubeam.studies.cosim import (
+    MASTER_ANNOTATION,
+    System,
+    cosimulate,
+    read_csv,
+    read_ssp,
+    write_ssp,
+)
 from tests.ssp_tools import rewrite_member
 
 
@@ -82,9 +89,10 @@ def test_cosim_runs_a_unit_without_state_saving_with_jacobi(foreign_ssp, tmp_pat
     assert match is not None, errors
     assert 1e-3 < float(match.group(1)) < 0.01
     header = (output / "result.csv").read_text().splitlines()[0].split(",")
-    values = np.loadtxt(output / "result.csv", delimiter=",", skiprows=1)
-    assert values[-1, header.index("time")] == pytest.approx(10.0)
-    assert np.all(np.isfinite(values[:, header.index("bus.bus.omega")]))
+    assert "bus.bus.omega [rad/s]" in header
+    values = read_csv(output / "result.csv")
+    assert values["time"][-1] == pytest.approx(10.0)
+    assert np.all(np.isfinite(values["bus.bus.omega"]))
 
 
 def another_tools_unit(unit: Path, target: Path) -> Path:

@@ -19,7 +19,7 @@ import pytest
 
 from fmubeam.cli import main
 from fmubeam.studies import metrics
-from fmubeam.studies.cosim import cosimulate, read_ssp
+from fmubeam.studies.cosim import cosimulate, read_csv, read_ssp
 from fmubeam.studies.spacecraft.pointing import (
     attitude,
     coupling_error,
@@ -36,7 +36,7 @@ QUATERNION = [f"bus.q[{i}]" for i in (1, 2, 3, 4)]
 
 
 def table(path) -> np.ndarray:
-    return np.genfromtxt(path, delimiter=",", names=True, deletechars="")
+    return read_csv(path)
 
 
 @pytest.fixture(scope="module")

@@ -1,10 +1,12 @@
 """``fmubeam cosim SYSTEM``: co-simulate an .ssp file or a built-in study.
 
 A system (an .ssp file, or ``slew``, ``slew-monolithic``, ``spinup``) writes its result
-(``result.csv``) and a figure (``cosim.png``); a pointing study (``slew3d``, ``jitter``)
-also runs its monolithic and rigid counterparts and writes ``result.csv``,
-``monolithic.csv``, ``rigid.csv``, ``<study>.png``, ``report.md`` and the SSP file.
-Progress and errors go to stderr. When a unit fails, what was computed up to then is
+(``result.csv``) and a figure (``cosim.png``, or ``--format svg|pdf``); a pointing study
+(``slew3d``, ``jitter``) also runs its monolithic and rigid counterparts and writes
+``result.csv``, ``monolithic.csv``, ``rigid.csv``, ``<study>.png``, ``report.md`` and the
+SSP file. Every CSV header names its unit (``bus.bus.theta [rad]``, from the units'
+descriptions). Progress (a bar on a terminal, plain lines in a log) and errors go to
+stderr. When a unit fails, what was computed up to then is
 written all the same, with the reason (``failure.txt``, or in the report), and the exit
 code is 1. After the run the coupled loop is linearised along it
 (:mod:`fmubeam.studies.cosim.stability`): a step outside the stable region of the method
@@ -24,9 +26,11 @@ from fmubeam.cli.registry import (
     EXIT_OK,
     EXIT_RUNS_FAILED,
     EXIT_USAGE,
+    Progress,
     command,
     default_output,
     error,
+    figure_format_argument,
     output_folder,
     positive_number,
     quiet,
@@ -82,6 +86,7 @@ def arguments(parser: argparse.ArgumentParser) -> None:
         default=str(default_output("cosim")),
         help="output folder (default: out/cosim)",
     )
+    figure_format_argument(parser)
 
 
 def _say(args: argparse.Namespace):
@@ -126,15 +131,20 @@ def _run_study(args: argparse.Namespace, say) -> int:
     from fmubeam.studies.spacecraft.pointing import STUDIES
     from fmubeam.studies.spacecraft.study import run_study
 
-    outcome = run_study(
-        STUDIES[args.system](),
-        args.output,
-        progress=say,
-        stop_time=args.stop_time,
-        step_size=args.step,
-        method=args.method,
-        extrapolation=args.extrapolation,
-    )
+    progress = Progress(enabled=not quiet(args), what=f"cosim {args.system}")
+    try:
+        outcome = run_study(
+            STUDIES[args.system](),
+            args.output,
+            progress=progress,
+            stop_time=args.stop_time,
+            step_size=args.step,
+            method=args.method,
+            extrapolation=args.extrapolation,
+            figure_format=args.format,
+        )
+    finally:
+        progress.done()
     for path in outcome.files:
         print(f"wrote {path}")
     cosim = outcome.runs["co-simulation"].result
@@ -170,6 +180,7 @@ def run(args: argparse.Namespace) -> int:
         SSPError,
         plot_result,
         read_ssp,
+        result_units,
         write_csv,
         write_ssp,
     )
@@ -196,10 +207,14 @@ def run(args: argparse.Namespace) -> int:
             error("cosim", failure)
             return EXIT_USAGE
 
-    def report(now: float, end: float) -> None:
-        if round(100 * now / end) % 10 == 0:
-            say(f"{system.name}: t = {now:g} of {end:g} s")
+    progress = Progress(100, enabled=not quiet(args), what=f"cosim {system.name}", unit="percent")
 
+    def report(now: float, end: float) -> None:
+        percent = min(100, round(100 * now / end))
+        if percent > progress.count:
+            progress.update(percent - progress.count, message=f"t = {now:g} of {end:g} s")
+
+    units = result_units(system.units)
     started = time.perf_counter()
     master = None
     try:
@@ -216,20 +231,25 @@ def run(args: argparse.Namespace) -> int:
             )
             statistics = master.statistics
     except CoSimulationError as failure:
+        progress.done()
         error("cosim", failure)
         (output / "failure.txt").write_text(f"{failure}\n")
         if failure.partial is not None and len(failure.partial):
-            path = write_csv(failure.partial, output / "result.csv")
+            path = write_csv(failure.partial, output / "result.csv", units)
             error("cosim", f"kept the result up to t = {failure.partial['time'][-1]:g} s: {path}")
             if master is not None and master.coupling is not None:
                 _check_stability(system, failure.partial, master.coupling, say)
         return EXIT_FAILURE
+    finally:
+        progress.done()
     method, extrapolation, step = master.coupling
     say(f"{system.name}: coupled with {method} ({extrapolation} extrapolation) at {step:g} s")
     _check_stability(system, result, master.coupling, say)
     elapsed = time.perf_counter() - started
-    csv_path = write_csv(result, output / "result.csv")
-    figure = plot_result(result, output / "cosim.png", title=system.description or system.name)
+    csv_path = write_csv(result, output / "result.csv", units)
+    figure = plot_result(
+        result, output / f"cosim.{args.format}", title=system.description or system.name
+    )
     print(
         f"{system.name}: {statistics.macro_steps} macro steps, {statistics.unit_steps} unit "
         f"steps, {statistics.iterations} coupling iterations, "

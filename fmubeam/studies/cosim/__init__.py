@@ -21,7 +21,14 @@ from fmubeam.studies.cosim.master import (
     cosimulate,
 )
 from fmubeam.studies.cosim.monolithic import compose_models, monolithic_start_values
-from fmubeam.studies.cosim.results import compare_results, plot_result, renamed, write_csv
+from fmubeam.studies.cosim.results import (
+    compare_results,
+    plot_result,
+    read_csv,
+    renamed,
+    result_units,
+    write_csv,
+)
 from fmubeam.studies.cosim.ssp import (
     MASTER_ANNOTATION,
     OSP_ANNOTATION,
@@ -50,8 +57,10 @@ __all__ = [
     "monolithic_start_values",
     "parameter_file",
     "plot_result",
+    "read_csv",
     "read_ssp",
     "renamed",
+    "result_units",
     "write_csv",
     "write_ssp",
 ]

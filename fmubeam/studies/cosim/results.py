@@ -8,19 +8,57 @@ otherwise is brought to that naming with :func:`renamed` before it is compared.
 from __future__ import annotations
 
 import os
+import re
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
+COLUMN_UNITS = {"time": "s", "iterations": "1"}  # the master's own columns
 
-def write_csv(result: np.ndarray, path: str | os.PathLike) -> Path:
-    """Write a co-simulation result (one column per recorded variable) as CSV."""
+
+def result_units(units: Mapping[str, str | os.PathLike], prefixed: bool = True) -> dict[str, str]:
+    """The physical unit of each result column a unit's description gives one:
+    ``<unit>.<variable>`` for the units of a system (``prefixed``), the bare variable name
+    for one unit run alone (a monolithic model already names them ``<unit>.<variable>``)."""
+    from fmubeam.studies.batch.plan import variable_units
+
+    found = dict(COLUMN_UNITS)
+    for name, path in units.items():
+        for variable, unit in variable_units(path).items():
+            found[f"{name}.{variable}" if prefixed else variable] = unit
+    return found
+
+
+def write_csv(
+    result: np.ndarray, path: str | os.PathLike, units: Mapping[str, str] | None = None
+) -> Path:
+    """Write a co-simulation result (one column per recorded variable) as CSV; each header
+    names its unit, ``bus.theta [rad]`` (from ``units``, see :func:`result_units`; time in s
+    and the coupling iterations as 1 always)."""
+    from fmubeam.studies.batch.plan import column_label
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     names = list(result.dtype.names)
+    known = {**COLUMN_UNITS, **(units or {})}
+    header = ",".join(column_label(name, known) for name in names)
     columns = np.column_stack([result[name].astype(float) for name in names])
-    np.savetxt(path, columns, delimiter=",", header=",".join(names), comments="", fmt="%.12g")
+    np.savetxt(path, columns, delimiter=",", header=header, comments="", fmt="%.12g")
     return path
+
+
+def read_csv(path: str | os.PathLike) -> np.ndarray:
+    """A result written by :func:`write_csv` as a structured array whose fields are the
+    bare column names (``bus.theta``, the `` [unit]`` of each header dropped)."""
+    with open(path) as stream:
+        header = stream.readline().rstrip("\n").split(",")
+    names = [re.sub(r" \[[^\]]*\]$", "", label) for label in header]
+    values = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    result = np.empty(len(values), dtype=[(name, float) for name in names])
+    for index, name in enumerate(names):
+        result[name] = values[:, index]
+    return result
 
 
 def renamed(result: np.ndarray, names: dict[str, str]) -> np.ndarray:

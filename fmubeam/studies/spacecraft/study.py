@@ -11,7 +11,7 @@ import dataclasses
 import os
 from pathlib import Path
 
-from fmubeam.studies.cosim import write_csv, write_ssp
+from fmubeam.studies.cosim import result_units, write_csv, write_ssp
 from fmubeam.studies.spacecraft.pointing import (
     RUNS,
     PointingStudy,
@@ -38,11 +38,13 @@ def run_study(
     step_size: float | None = None,
     method: str | None = None,
     extrapolation: str | None = None,
+    figure_format: str = "png",
 ) -> StudyOutcome:
     """Build, run the three ways, measure, and write the study's files into ``output``:
     ``<name>.ssp``, ``result.csv`` (co-simulation), ``monolithic.csv``, ``rigid.csv``,
-    ``<name>.png`` and ``report.md``. A run that fails keeps what it had recorded and its
-    reason; the others still run and the report says what failed."""
+    ``<name>.<figure_format>`` and ``report.md``; each CSV header names its unit. A run
+    that fails keeps what it had recorded and its reason; the others still run and the
+    report says what failed."""
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     if stop_time is not None:
@@ -63,16 +65,21 @@ def run_study(
         progress(f"{study.name}: {label} run")
         runs[label] = simulate_run(label, unit, study, end, step)
     outcome = StudyOutcome(study, runs, files=files)
+    units_of = {
+        "co-simulation": result_units(units.units),
+        "monolithic": result_units({"monolithic": units.monolithic}, prefixed=False),
+        "rigid": result_units({"rigid": units.rigid}, prefixed=False),
+    }
     for label, csv in zip(RUNS, ("result.csv", "monolithic.csv", "rigid.csv"), strict=True):
         run = runs[label]
         if run.result is not None and len(run.result):
-            files.append(write_csv(run.result, output / csv))
+            files.append(write_csv(run.result, output / csv, units_of[label]))
             if len(run.result) > 1:
                 outcome.figures[label] = measure(study, run.result)
     cosim, mono = runs["co-simulation"].result, runs["monolithic"].result
     if cosim is not None and mono is not None and len(cosim) > 1:
         outcome.coupling = coupling_error(cosim, mono, study)
-    files.append(plot_study(outcome, output / f"{study.name}.png"))
+    files.append(plot_study(outcome, output / f"{study.name}.{figure_format}"))
     files.append(write_report(outcome, output / "report.md"))
     return outcome
 
