@@ -161,8 +161,15 @@ def test_validation_with_a_failed_run_exits_3_and_lists_it(
     failure = "kane_6 hanagud_sarkar: Radau5: more than solver.max_steps steps"
     monkeypatch.setattr(validation, "run_study", lambda settings, **_: SimpleNamespace(
         failures=[failure]))  # fmt: skip
-    monkeypatch.setattr(validation, "write_report", lambda study, output, command: output)
-    argv = ["-q", "validate-formulations", "--quick", "-o", str(tmp_path)]
+    formats: list[str] = []
+
+    def write_report(study, output, command, figure_format):
+        formats.append(figure_format)
+        return output
+
+    monkeypatch.setattr(validation, "write_report", write_report)
+    argv = ["-q", "validate-formulations", "--quick", "-o", str(tmp_path), "--format", "pdf"]
     assert fmubeam(argv) == EXIT_RUNS_FAILED
     err = capsys.readouterr().err
     assert "1 run(s) failed" in err and failure in err
+    assert formats == ["pdf"]  # the figures in the format asked for

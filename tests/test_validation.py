@@ -96,3 +96,8 @@ def test_quick_study_writes_its_tables_and_figures(tmp_path, fmu_cache_dir) -> N
         figure = tmp_path / "validation" / f"{name}.png"
         assert f"validation/{name}.png" in text
         assert figure.stat().st_size > 10_000
+    text = write_report(study, tmp_path / "svg", figure_format="svg").read_text(encoding="utf-8")
+    for name in ("kane_6", "modes", "locking", "frequencies"):
+        assert f"validation/{name}.svg" in text and ".png" not in text
+        figure = tmp_path / "svg" / "validation" / f"{name}.svg"
+        assert figure.read_text().lstrip().startswith("<?xml")

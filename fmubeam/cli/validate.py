@@ -14,6 +14,7 @@ from fmubeam.cli.registry import (
     command,
     default_output,
     error,
+    figure_format_argument,
     output_folder,
     positive_integer,
     quiet,
@@ -26,9 +27,10 @@ def arguments(parser: argparse.ArgumentParser) -> None:
         "--output",
         metavar="DIR",
         default=str(default_output("validation")),
-        help="folder for validation.md and validation/*.png (default: out/validation; the "
-        "report shipped in the repository is written with -o docs)",
+        help="folder for validation.md and its figures in validation/ (default: "
+        "out/validation; the report shipped in the repository is written with -o docs)",
     )
+    figure_format_argument(parser)
     parser.add_argument("--quick", action="store_true", help="a reduced study (about a minute)")
     parser.add_argument(
         "--workers",
@@ -63,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         progress.done()
     command_line = "fmubeam validate-formulations -o " + str(args.output)
     command_line += " --quick" if args.quick else ""
-    print(write_report(study, args.output, command=command_line))
+    command_line += f" --format {args.format}" if args.format != "png" else ""
+    print(write_report(study, args.output, command=command_line, figure_format=args.format))
     if study.failures:
         error("validate-formulations", f"{len(study.failures)} run(s) failed (listed under "
               "'Failed runs' in the report):")  # fmt: skip

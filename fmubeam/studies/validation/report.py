@@ -320,8 +320,14 @@ def _reference_residual(reference: ReferenceRun) -> float:
     return metrics.residual_amplitude(reference.t, reference.tip_v, case.T_s)
 
 
-def write_report(study: Study, out_dir: str | os.PathLike, command: str | None = None) -> Path:
-    """Write ``out_dir/validation.md`` and its figures in ``out_dir/validation/``."""
+def write_report(
+    study: Study,
+    out_dir: str | os.PathLike,
+    command: str | None = None,
+    figure_format: str = "png",
+) -> Path:
+    """Write ``out_dir/validation.md`` and its figures (``figure_format``: png, svg or pdf)
+    in ``out_dir/validation/``."""
     out_dir = Path(out_dir)
     figures = out_dir / FIGURES_FOLDER
     figures.mkdir(parents=True, exist_ok=True)
@@ -369,7 +375,7 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
         lines += [paragraph, ""]
     lines += ["## Cases", ""]
     for case_key in settings.cases:
-        figure = figures / f"{case_key}.png"
+        figure = figures / f"{case_key}.{figure_format}"
         plot_case(study, case_key, figure)
         lines += [
             f"### {CASES_BY_KEY[case_key].title}",
@@ -380,14 +386,14 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
             "",
         ]
     if study.mode_runs:
-        plot_modes(study, figures / "modes.png")
+        plot_modes(study, figures / f"modes.{figure_format}")
         reference = study.references[MODES_CASE]
         reference_peak, _ = metrics.peak(reference.t, reference.tip_v)
         counts = sorted({n for v in study.mode_runs.values() for n in v})
         lines += [
             f"## Error against the number of modes ({CASES_BY_KEY[MODES_CASE].title})",
             "",
-            f"![modes]({FIGURES_FOLDER}/modes.png)",
+            f"![modes]({FIGURES_FOLDER}/modes.{figure_format})",
             "",
             f"Largest |tip v − reference| over 0-{settings.stop_time:g} s (m); in brackets the "
             "peak error. "
@@ -409,11 +415,11 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
             lines.append(f"| {key} | " + " | ".join(cells) + " |")
         lines.append("")
     if study.locking.get("rod"):
-        plot_locking(study, figures / "locking.png")
+        plot_locking(study, figures / f"locking.{figure_format}")
         lines += [
             "## Membrane locking of DF-1 with rod axial modes",
             "",
-            f"![locking]({FIGURES_FOLDER}/locking.png)",
+            f"![locking]({FIGURES_FOLDER}/locking.{figure_format})",
             "",
             "| axial basis | axial modes | peak tip v (m) | peak vs reference "
             "| max abs error (m) |",
@@ -432,7 +438,7 @@ def write_report(study: Study, out_dir: str | os.PathLike, command: str | None =
                     f"| {_percent(values.peak, reference_peak)} | {_number(values.max_error, 3)} |"
                 )
         lines.append("")
-    lines += _frequency_section(study, figures)
+    lines += _frequency_section(study, figures, figure_format)
     path = out_dir / "validation.md"
     kept = kept_section(path.read_text(encoding="utf-8")) if path.exists() else ""
     path.write_text("\n".join(lines) + "\n" + kept, encoding="utf-8")
@@ -452,14 +458,14 @@ def kept_section(text: str) -> str:
     return "\n" + text[start : end + len(KEPT_END)] + "\n"
 
 
-def _frequency_section(study: Study, figures: Path) -> list[str]:
+def _frequency_section(study: Study, figures: Path, figure_format: str) -> list[str]:
     check = study.frequencies
-    plot_frequencies(study, figures / "frequencies.png")
+    plot_frequencies(study, figures / f"frequencies.{figure_format}")
     keys = formulation_registry().KEYS
     lines = [
         "## Rotating-beam frequencies",
         "",
-        f"![frequencies]({FIGURES_FOLDER}/frequencies.png)",
+        f"![frequencies]({FIGURES_FOLDER}/frequencies.{figure_format})",
         "",
         "First natural frequency at steady spin, ω·√(ρA L⁴/EI) against λ = Ω·√(ρA L⁴/EI), "
         f"from the linearised models ({study.settings.frequency_modes} bending modes; "
