@@ -16,7 +16,7 @@ import scipy.io
 from scipy.optimize import linear_sum_assignment
 
 import fmubeam
-from fmubeam.cli import EXIT_OK, EXIT_USAGE, main
+from fmubeam.cli import EXIT_OK, EXIT_RUNS_FAILED, EXIT_USAGE, main
 from fmubeam.fmu import build_fmu
 from fmubeam.model.assembly import build_model
 from fmubeam.model.beam import preset
@@ -215,6 +215,22 @@ def test_campbell_points_and_the_front_door() -> None:
     stiffened = np.interp(rates, diagram.spins, diagram.frequencies["vigneron"]["in-plane"][:, 0])
     np.testing.assert_allclose(stiffened, points, rtol=2e-3)
     assert fmubeam.linear.steady_spin is steady_spin
+
+
+def test_campbell_spin_without_steady_spin_exits_3_and_names_it(tmp_path: Path, capsys) -> None:
+    """Laskin's model has no equilibrium Newton's method finds at 3000 rad/s (about 800
+    times Kane's beam's first bending frequency); at rest it has one. The diagram is
+    written all the same, the failed point named on stderr and marked in the CSV."""
+    out = tmp_path / "out"
+    argv = ["-q", "linearize", "kane_spinup", "--formulations", "laskin", "-o", str(out),
+            "--campbell", "0:3000:3000"]  # fmt: skip
+    assert main(argv) == EXIT_RUNS_FAILED
+    err = capsys.readouterr().err
+    assert "no steady spin at 1 of 2 points" in err and "laskin at 3000 rad/s" in err
+    rows = (out / "campbell.csv").read_text().splitlines()
+    assert rows[0].split(",")[-2:] == ["frequency [rad/s]", "status"]
+    status = {row.split(",")[3]: row.split(",")[-1] for row in rows[1:]}
+    assert status == {"0": "ok", "3000": "failed"}
 
 
 def test_linearize_command(tmp_path: Path, capsys) -> None:

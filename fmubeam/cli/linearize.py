@@ -7,18 +7,22 @@
 
 Each formulation's model goes to DIR (default out/<scene>/linear) as ``<unit>.npz`` and
 ``<unit>.mat``, and its lowest modes are printed. ``--campbell`` writes ``campbell.png``
-and ``campbell.csv`` there instead.
+and ``campbell.csv`` there instead; a spin rate where a formulation has no steady spin
+(Newton's method fails) is left out of the diagram, named on stderr and marked ``failed``
+in the CSV, and the exit code is 3 (some runs failed).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import TYPE_CHECKING
 
 from fmubeam.cli.registry import (
     EXIT_FAILURE,
     EXIT_OK,
+    EXIT_RUNS_FAILED,
     EXIT_USAGE,
     Progress,
     command,
@@ -176,10 +180,14 @@ def run(args: argparse.Namespace) -> int:
             error("linearize", problem)
             return EXIT_FAILURE
         progress.done()
-        for failure in diagram.failures:
-            print(f"no steady spin: {failure}")
         print(plot_campbell(diagram, output / f"campbell.{args.format}"))
         print(write_campbell_csv(diagram, output / "campbell.csv"))
+        if diagram.failures:
+            error("linearize", f"no steady spin at {len(diagram.failures)} of {points} points "
+                  "(left out of the diagram, their rows 'failed' in campbell.csv):")  # fmt: skip
+            for failure in diagram.failures:
+                print(f"  {failure}", file=sys.stderr)
+            return EXIT_RUNS_FAILED
         return EXIT_OK
     progress = Progress(enabled=not quiet(args), what="linearize")
     progress(f"linearising {len(scene.formulations)} formulations")

@@ -230,17 +230,22 @@ def published_points(
 
 
 def write_campbell_csv(diagram: Campbell, path: str | Path) -> Path:
-    """One row per formulation, field, branch and spin rate."""
+    """One row per formulation, field, branch and spin rate; ``status`` is ``failed`` (and
+    the frequency ``nan``) where the steady spin could not be solved, else ``ok``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["formulation", "field", "branch", "spin [rad/s]", "frequency [rad/s]"])
+        writer.writerow(
+            ["formulation", "field", "branch", "spin [rad/s]", "frequency [rad/s]", "status"]
+        )
         for key, table in diagram.frequencies.items():
             for name, values in table.items():
                 for branch in range(values.shape[1]):
                     for rate, value in zip(diagram.spins, values[:, branch], strict=True):
-                        writer.writerow([key, name, branch + 1, f"{rate:.10g}", f"{value:.10g}"])
+                        status = "failed" if math.isnan(value) else "ok"
+                        row = [key, name, branch + 1, f"{rate:.10g}", f"{value:.10g}", status]
+                        writer.writerow(row)
     return path
 
 
