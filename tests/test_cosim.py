@@ -27,6 +27,8 @@ from fmubeam.studies.cosim import (
     parameter_file,
     read_csv,
     read_ssp,
+    result_units,
+    write_csv,
     write_ssp,
 )
 
@@ -215,6 +217,20 @@ def test_slew_with_two_appendages_matches_the_monolithic_unit(craft_units):
 
 def options_without(options: dict) -> dict:
     return {"stop_time": options["stop_time"], "step_size": options["step_size"]}
+
+
+def test_result_csv_names_units_and_reads_back(units, monolithic, tmp_path):
+    """A unit run alone (the monolithic spin-up) keeps its variables' bare names: its CSV
+    names the units its description declares and reads back to the same numbers."""
+    known = result_units({"monolithic": units["monolithic"]}, prefixed=False)
+    assert known["hub.omega"] == "rad/s" and known["tip.v"] == "m" and known["time"] == "s"
+    path = write_csv(monolithic, tmp_path / "monolithic.csv", known)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[0] == "time [s]" and "hub.omega [rad/s]" in header
+    back = read_csv(path)
+    assert back.dtype.names == monolithic.dtype.names
+    for name in monolithic.dtype.names:  # written with 12 significant digits
+        np.testing.assert_allclose(back[name], monolithic[name], rtol=1e-11, atol=1e-300)
 
 
 def test_cosim_command_writes_csv_and_figure(units, monolithic, tmp_path, capsys):
