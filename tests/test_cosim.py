@@ -25,7 +25,10 @@ from fmubeam.studies.cosim import (
     System,
     cosimulate,
     parameter_file,
+    read_csv,
     read_ssp,
+    result_units,
+    write_csv,
     write_ssp,
 )
 
@@ -216,15 +219,35 @@ def options_without(options: dict) -> dict:
     return {"stop_time": options["stop_time"], "step_size": options["step_size"]}
 
 
+def test_result_csv_names_units_and_reads_back(units, monolithic, tmp_path):
+    """A unit run alone (the monolithic spin-up) keeps its variables' bare names: its CSV
+    names the units its description declares and reads back to the same numbers."""
+    known = result_units({"monolithic": units["monolithic"]}, prefixed=False)
+    assert known["hub.omega"] == "rad/s" and known["tip.v"] == "m" and known["time"] == "s"
+    path = write_csv(monolithic, tmp_path / "monolithic.csv", known)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[0] == "time [s]" and "hub.omega [rad/s]" in header
+    back = read_csv(path)
+    assert back.dtype.names == monolithic.dtype.names
+    for name in monolithic.dtype.names:  # written with 12 significant digits
+        np.testing.assert_allclose(back[name], monolithic[name], rtol=1e-11, atol=1e-300)
+
+
 def test_cosim_command_writes_csv_and_figure(units, monolithic, tmp_path, capsys):
     ssp = write_ssp(spacecraft.spinup_system(units, TORQUE, 0.5, 0.01), tmp_path / "spin.ssp")
     output = tmp_path / "out"
-    assert main(["cosim", str(ssp), "--method", "gauss-seidel", "-o", str(output)]) == 0
-    table = np.genfromtxt(output / "result.csv", delimiter=",", names=True)
+    command = ["cosim", str(ssp), "--method", "gauss-seidel", "-o", str(output), "--format", "svg"]
+    assert main(command) == 0
+    header = (output / "result.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time [s]" and "bus.bus.omega [rad/s]" in header
+    assert "appendage_a.tip.v [m]" in header
+    table = read_csv(output / "result.csv")
     assert len(table) == 51
     expected = monolithic["hub.omega"][round(0.5 / REFERENCE_INTERVAL)]
-    assert table["busbusomega"][-1] == pytest.approx(expected, rel=0.02)
-    assert (output / "cosim.png").stat().st_size > 10_000
+    assert table["bus.bus.omega"][-1] == pytest.approx(expected, rel=0.02)
+    assert (output / "cosim.svg").read_text().lstrip().startswith("<?xml")
+    # not a terminal: plain progress lines
+    assert "cosim spinup: [100/100 percents" in capsys.readouterr().err
     capsys.readouterr()
     assert main(["cosim", str(tmp_path / "none.ssp"), "-o", str(output)]) == 2
     assert "no such file or built-in system" in capsys.readouterr().err
@@ -247,8 +270,8 @@ def test_cosim_command_keeps_the_partial_result_and_the_reason_when_a_unit_fails
     assert "unit 'appendage_a' failed to step" in reason
     assert reason.strip() in streams.err and "kept the result up to" in streams.err
     assert "failed" not in streams.out
-    table = np.genfromtxt(output / "result.csv", delimiter=",", names=True)
-    assert 0.0 < table["time"][-1] < 20.0 and np.all(np.isfinite(table["busbusomega"]))
+    table = read_csv(output / "result.csv")
+    assert 0.0 < table["time"][-1] < 20.0 and np.all(np.isfinite(table["bus.bus.omega"]))
 
 
 def test_gyro_bias_offsets_the_final_attitude_by_kd_bias_over_kp(craft_units):

@@ -21,7 +21,7 @@ import pytest
 
 from fmubeam.cli import main
 from fmubeam.studies import metrics
-from fmubeam.studies.cosim import cosimulate, read_ssp
+from fmubeam.studies.cosim import cosimulate, read_csv, read_ssp
 from fmubeam.studies.spacecraft.craft import CraftDesign
 from fmubeam.studies.spacecraft.pointing import (
     RUNS,
@@ -42,7 +42,7 @@ QUATERNION = [f"bus.q[{i}]" for i in (1, 2, 3, 4)]
 
 
 def table(path) -> np.ndarray:
-    return np.genfromtxt(path, delimiter=",", names=True, deletechars="")
+    return read_csv(path)
 
 
 @pytest.fixture(scope="module")
