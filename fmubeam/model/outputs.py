@@ -45,7 +45,7 @@ UNITS = {
 }
 
 DESCRIPTIONS = {
-    "tip.u": "axial tip displacement, hub frame",
+    "tip.u": "axial tip displacement (stretch and foreshortening), hub frame",
     "tip.v": "in-plane tip displacement, hub frame",
     "tip.w": "out-of-plane tip displacement, hub frame",
     "hub.theta": "hub spin angle",

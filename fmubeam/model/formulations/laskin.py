@@ -13,11 +13,16 @@ A body of mass M at the tip, its centre of mass e₁ beyond it along the beam, a
 centripetal load to the quasi-steady field: EA u_qs'(L) = MΩ²(R + L + e₁ + u_qs(L)), the
 load density p of a point at the body's axial position (the series then gains powers of
 M/(ρA L)).
+
+The output ``tip.u`` is the axial displacement of the tip, u_t(L) + u_qs(L) − u_f(L): the
+coordinates are the stretch of the axis, and the foreshortening u_f = ½∫(v'² + w'²) dx of
+the bent axis is subtracted (:func:`quasi_steady_tip_offset`).
 """
 
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
 from .base import Formulation, register
 
@@ -52,13 +57,19 @@ def quasi_steady_energy(ctx) -> ca.SX:
     return ctx.axial_work(terms) + ctx.slope_energy(terms)
 
 
-def quasi_steady_tip_stretch(ctx) -> ca.SX:
-    """u_qs(L), added to the transient tip displacement."""
+def quasi_steady_tip_offset(ctx) -> ca.SX:
+    """u_qs(L) − u_f(L), added to the transient tip displacement u_t(L).
+
+    u_t + u_qs is the stretch of the axis (its strain is linear, and the load P_qs works on
+    the foreshortening through the stiffening potential, not through u), so the axial tip
+    displacement also subtracts the foreshortening u_f(L) = ½∫(v'² + w'²) dx, as in
+    every other formulation with an axial field."""
     load_ratio = _load_ratio(ctx)
     total = ca.SX(0)
     for n, order in enumerate(ctx.quasi_steady_series, start=1):
         total += load_ratio**n * sum(_weight(ctx, *key) * a for key, (_, a) in order.items())
-    return total
+    foreshortening = ctx.slope_energy([(ca.SX(1), np.ones_like(ctx.quadrature.xi))])
+    return total - foreshortening
 
 
 LASKIN = register(
@@ -71,7 +82,7 @@ LASKIN = register(
         axial_coordinate="ut",
         axial_strain="linear",
         stiffening=quasi_steady_energy,
-        tip_axial_offset=quasi_steady_tip_stretch,
+        tip_axial_offset=quasi_steady_tip_offset,
         stiffening_enters="u_qs' from the quasi-steady solution of EA u_qs'' = −p (Eqs. 38-39)",
         character="linear, depends on rates",
         energy_conserving=False,
