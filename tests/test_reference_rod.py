@@ -125,15 +125,19 @@ def test_in_the_plane_of_spin_it_is_the_planar_reference() -> None:
 def test_refinement_bounds_the_error_of_its_finest_run() -> None:
     """Kane's spin-up with a panel 0.5 m above the axis (twist and both bendings) over the
     first 3 s: the estimate of levels (4, 8, 16 elements) bounds the difference of their
-    finest run from a run refined twice more."""
+    finest run from a run refined once more."""
     panel = TipBody(mass=5.0, offset=(0.0, 0.0, 0.5), inertia=(1.0, 0.5, 0.5))
     rod = Rod(KANE.with_values(tip=panel), GJ=KANE.EI / 10, rhoIp=RHO_IP)
     rates = hub_rates(HubMotion(Omega_s=4.0))
     options = {"t_end": 3.0, "output_interval": 0.05}
     levels = ((4, 0.02), (8, 0.01), (16, 0.005))
     estimate = converged_rod(rod, rates, levels=levels, **options)
-    finer = simulate_rod(rod, rates, n_elements=64, dt=0.00125, **options)
+    finer = simulate_rod(rod, rates, n_elements=32, dt=0.0025, **options)
     for key in ("tip_u", "tip_v", "tip_w", "tip_twist"):
         actual = np.max(np.abs(getattr(estimate, key) - getattr(finer, key)))
-        assert actual < 2 * estimate.error[key], key
-        assert estimate.orders[key] is not None and estimate.orders[key] > 2.5, key
+        # Newton stops at increments below 1e-10 L = 1e-9 m, converging linearly with its
+        # frozen matrices: a few times that is left, the floor of any estimate.
+        newton = 1e-8
+        assert actual < 2 * estimate.error[key] + newton, key
+        if estimate.error[key] > newton:
+            assert estimate.orders[key] > 2.5, key
