@@ -8,7 +8,10 @@ beam finite elements on a spinning hub, integrated by Radau IIA of order 5.
 - :func:`load_converged`: the converged trajectories stored with the package
   (:data:`CONVERGED_CASES`), read without recomputing;
 - :func:`natural_frequencies`, :func:`steady_spin_state`: steady spin without time
-  integration.
+  integration;
+- :class:`Rod`, :func:`simulate_rod`, :func:`converged_rod`: the 3D rod with torsion,
+  unequal bending stiffnesses and a tip body off the axis
+  (:mod:`fmubeam.studies.reference.rod`), on any prescribed hub rotation.
 
 Elements (:mod:`fmubeam.studies.reference.element`): an extensible Euler-Bernoulli (Kirchhoff)
 rod with exact strain measures, cubic Hermite interpolation of the hub-frame position and
@@ -53,6 +56,8 @@ from fmubeam.studies.reference.frequencies import (
     steady_spin_state,
 )
 from fmubeam.studies.reference.integrators import GeneralizedAlpha, RadauIIA
+from fmubeam.studies.reference.rod import Rod
+from fmubeam.studies.reference.rod_run import RodResult, converged_rod, simulate_rod
 from fmubeam.studies.reference.solver import (
     ReferenceResult,
     peak_of,
@@ -68,9 +73,12 @@ __all__ = [
     "ReferenceResult",
     "Refinement",
     "RefinementEstimate",
+    "Rod",
+    "RodResult",
     "SpinFrequencies",
     "SteadySpin",
     "converged_reference",
+    "converged_rod",
     "convergence_study",
     "estimate_error",
     "load_converged",
@@ -78,6 +86,7 @@ __all__ = [
     "peak_of",
     "refinement_study",
     "simulate_reference",
+    "simulate_rod",
     "steady_spin_coordinates",
     "steady_spin_state",
 ]

@@ -1,0 +1,90 @@
+"""What torsion does to Kane's boom with a panel off its axis, by the 3D reference rod.
+
+Kane's beam (L = 10 m, EI = 1.4e4 N·m², spin-up to 4 rad/s in 15 s) carries a 5 kg panel
+whose centre is 0.5 m above the boom's axis (out of the plane of spin), 2.25 kg·m² about
+the axis with that offset. The spin-up's tangential acceleration of the offset centre
+twists the boom. Cases: a closed tube (GJ = EI/1.3), an open section (GJ = EI/10), the
+open section with EI_y = 10 EI_z, and a torsionally stiff boom (GJ = 1000 EI, the
+torsionally rigid limit). Each is :func:`fmubeam.studies.reference.rod_run.converged_rod`
+over 0–15 s at (4, 0.02 s), (8, 0.01 s), (16, 0.005 s) with its estimated errors; the
+table (written to benchmarks/results/rod_panel.md) gives the peaks, the estimated
+errors and how far torsion moves the tip from the torsionally stiff boom.
+
+    python benchmarks/rod_panel.py
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from fmubeam.model.beam import preset
+from fmubeam.model.hub import HubMotion
+from fmubeam.model.tip import TipBody
+from fmubeam.studies.reference.rod import Rod
+from fmubeam.studies.reference.rod_run import OUTPUTS, converged_rod, hub_rates
+
+RESULTS = Path(__file__).resolve().parent / "results" / "rod_panel.md"
+LEVELS = ((4, 0.02), (8, 0.01), (16, 0.005))
+T_END = 15.0
+
+
+def cases() -> dict[str, Rod]:
+    kane = preset("kane1987")
+    panel = TipBody(mass=5.0, offset=(0.0, 0.0, 0.5), inertia=(1.0, 0.5, 0.5))
+    beam = kane.with_values(tip=panel)
+    rho_ip = 2 * kane.rhoA * kane.EI / kane.EA  # a thin tube: ρA · 2I/A
+    return {
+        "GJ = EI/1.3": Rod(beam, GJ=kane.EI / 1.3, rhoIp=rho_ip),
+        "GJ = EI/10": Rod(beam, GJ=kane.EI / 10, rhoIp=rho_ip),
+        "GJ = EI/10, EI_y = 10 EI_z": Rod(
+            beam.with_values(EI_w=10 * kane.EI), GJ=kane.EI / 10, rhoIp=rho_ip
+        ),
+        "GJ = 1000 EI": Rod(beam, GJ=1000 * kane.EI, rhoIp=rho_ip),
+    }
+
+
+def main() -> None:
+    warnings.simplefilter("ignore", FutureWarning)
+    rates = hub_rates(HubMotion(Omega_s=4.0))
+    runs = {}
+    for name, rod in cases().items():
+        runs[name] = converged_rod(rod, rates, levels=LEVELS, t_end=T_END, output_interval=0.05)
+        run = runs[name]
+        print(name, f"{run.wall_time:.0f} s", {k: f"{run.error[k]:.1e}" for k in OUTPUTS})
+    stiff = runs["GJ = 1000 EI"]
+    when = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M")
+    machine = platform.processor() or platform.machine()
+    lines = [
+        f"3D reference rod, Kane's spin-up (Ω_s = 4 rad/s) with the panel 0.5 m above the "
+        f"axis, 0–{T_END:g} s; levels {LEVELS}; {when} UTC, {machine}, load "
+        f"{os.getloadavg()[0]:.1f}.",
+        "",
+        "| case | peak \\|v\\| (m) | peak \\|w\\| (m) | peak \\|twist\\| (rad) | v, w moved by "
+        "torsion (m) | est. error u / v / w (m) | est. error twist (rad) | CPU of the levels (s) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, run in runs.items():
+        moved = "—"
+        if run is not stiff and "EI_y" not in name:
+            dv = np.max(np.abs(run.tip_v - stiff.tip_v))
+            dw = np.max(np.abs(run.tip_w - stiff.tip_w))
+            moved = f"{dv:.2e} / {dw:.2e}"
+        errors = " / ".join(f"{run.error[k]:.1e}" for k in ("tip_u", "tip_v", "tip_w"))
+        lines.append(
+            f"| {name} | {np.max(np.abs(run.tip_v)):.4f} | {np.max(np.abs(run.tip_w)):.4f} | "
+            f"{np.max(np.abs(run.tip_twist)):.5f} | {moved} | {errors} | "
+            f"{run.error['tip_twist']:.1e} | {run.wall_time:.0f} |"
+        )
+    text = "\n".join(lines) + "\n"
+    RESULTS.write_text(text, encoding="utf-8")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
