@@ -33,3 +33,43 @@ def test_axial_tip_displacement_holds_the_foreshortening(key: str) -> None:
     result = simulate_model(model, stop_time=15.0, output_interval=0.01, rtol=1e-10, atol=1e-10)
     assert np.min(reference.tip_u) < -9e-3  # the foreshortening this test is about
     assert np.max(np.abs(result["tip.u"] - reference.tip_u[: len(result)])) < 2e-5
+
+
+LOADS_AND_ENERGIES = (
+    "hub.torque",
+    "root.force[1]",
+    "root.force[2]",
+    "root.moment[3]",
+    "energy.kinetic",
+    "energy.strain",
+    "H",
+)
+
+
+@pytest.mark.parametrize("key", ["kane", "exact"])
+def test_loads_and_energies_mean_what_the_reference_means(key: str) -> None:
+    """Root loads, hub torque, energies and H against the reference's, each within twice
+    the formulation's own relative tip.v error (plus 1e-6): an output of another meaning
+    (a missing term, another axis or sign) is off by far more than the deflection error
+    that all of them inherit."""
+    reference = load_converged("kane_4")
+    truth = {
+        "hub.torque": reference.torque,
+        "root.force[1]": reference.root_force[:, 0],
+        "root.force[2]": reference.root_force[:, 1],
+        "root.moment[3]": reference.root_moment,
+        "energy.kinetic": reference.kinetic_energy,
+        "energy.strain": reference.strain_energy,
+        "H": reference.H,
+        "tip.v": reference.tip_v,
+    }
+    model = build_model(key, "kane1987", HubMotion(Omega_s=4.0), Modes(inplane=6, axial=3))
+    result = simulate_model(model, stop_time=15.0, output_interval=0.01, rtol=1e-10, atol=1e-10)
+
+    def relative_error(name: str) -> float:
+        expected = truth[name][: len(result)]
+        return float(np.max(np.abs(result[name] - expected)) / np.max(np.abs(expected)))
+
+    tolerance = 2 * relative_error("tip.v") + 1e-6
+    for name in LOADS_AND_ENERGIES:
+        assert relative_error(name) < tolerance, name
