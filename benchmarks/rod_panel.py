@@ -66,7 +66,8 @@ def main() -> None:
         f"{os.getloadavg()[0]:.1f}.",
         "",
         "| case | peak \\|v\\| (m) | peak \\|w\\| (m) | peak \\|twist\\| (rad) | v, w moved by "
-        "torsion (m) | est. error u / v / w (m) | est. error twist (rad) | CPU of the levels (s) |",
+        "torsion (m) | est. error u / v / w (m) | est. error twist (rad) | "
+        "wall time of the levels (s) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, run in runs.items():

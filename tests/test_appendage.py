@@ -12,6 +12,7 @@ rigid-body loads of a rod.
 from __future__ import annotations
 
 import math
+import warnings
 
 import casadi as ca
 import numpy as np
@@ -28,6 +29,8 @@ from fmubeam.model.modes import Modes
 from fmubeam.model.mount import Mount, rotation
 from fmubeam.model.tip import TipBody
 from fmubeam.runtime.oracle import simulate_model
+from fmubeam.studies.reference.rod import Rod
+from fmubeam.studies.reference.rod_run import hub_rates, simulate_rod
 
 # The formulations that can carry a tip body, damping and a mount: every one (hanagud_sarkar
 # and nonlinear take their modal basis, exact its mass points).
@@ -642,3 +645,26 @@ def test_df1_mass_points_refuse_an_appendage_with_a_clear_message() -> None:
         with pytest.raises(ValueError, match="cannot carry a tip body, damping or a mount") as e:
             build_model("nonlinear", modes=Modes(axial_basis="strain"), **appendage)
         assert "formulation exact" in str(e.value) and '"complete"' in str(e.value)
+
+
+@pytest.mark.slow
+def test_exact_carries_a_panel_across_the_axis_through_the_torsionally_rigid_beam() -> None:
+    """Kane's spin-up with a 5 kg panel 0.5 m above the axis: the tangential acceleration of
+    its centre puts a moment about the tip tangent that the bent, torsionally rigid beam
+    carries into out-of-plane bending, and the twist-free frame of the tangent turns by
+    χ = −∫ψ' sin θ dX from the section. Against the 3D reference rod with GJ = 1000 EI (8
+    elements, 0–8 s): tip.w within 2e-5 m, the sum of the rod's mesh error (about 3e-6 m),
+    the effect of its residual twist (about 5e-6 m) and exact's own; with the body in the
+    tangent's twist-free frame the error was 2.2e-3 m."""
+    kane = preset("kane1987")
+    panel = TipBody(mass=5.0, offset=(0.0, 0.0, 0.5), inertia=(1.0, 0.5, 0.5))
+    beam = kane.with_values(tip=panel)
+    hub = HubMotion(Omega_s=4.0)
+    rod = Rod(beam, GJ=1000 * kane.EI, rhoIp=2 * kane.rhoA * kane.EI / kane.EA)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        truth = simulate_rod(rod, hub_rates(hub), t_end=8.0, n_elements=8, output_interval=0.05)
+    model = build_model("exact", beam, hub, Modes(inplane=6, outofplane=6, axial=3))
+    result = simulate_model(model, stop_time=8.0, output_interval=0.05, rtol=1e-10, atol=1e-10)
+    assert np.max(np.abs(truth.tip_w)) > 0.1
+    assert np.max(np.abs(result["tip.w"] - truth.tip_w)) < 2e-5

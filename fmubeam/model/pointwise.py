@@ -330,17 +330,58 @@ def _tip(kin: PointKinematics, q: list, L, R) -> list:
 
 def _tip_angles(kin: PointKinematics, q: list, L):
     """(ψ, θ) at the free end from the fields :class:`PointKinematics` names for them (an
-    angle the model does not have is an exact zero), SX or MX."""
+    angle the model does not have is an exact zero), and χ when the model has both, SX or
+    MX (:func:`_rigid_twist`)."""
     assert kin.tip_angles is not None
-    return ca.vertcat(
-        *[0 if f is None else _field_values(f, q, L, at_tip=True) for f in kin.tip_angles]
+    angles = [0 if f is None else _field_values(f, q, L, at_tip=True) for f in kin.tip_angles]
+    twist = _rigid_twist(kin, q, q, L)
+    return ca.vertcat(*angles, *([] if twist is None else [twist.angle]))
+
+
+@dataclass
+class _Twist:
+    """χ(L) = −∫ψ' sin θ dX, its rate, its row of ∂χ/∂q, (d/dt ∂χ/∂q) q̇ and, if q̈ was
+    given, χ̈."""
+
+    angle: object
+    rate: object
+    jacobian: object
+    load: object
+    acceleration: object
+
+
+def _rigid_twist(kin: PointKinematics, q: list, qd: list, L, qdd: list | None = None):
+    """The turn χ of the torsionally rigid section about the tangent at the tip, from the
+    twist-free frame Rz(ψ)Ry(−θ) of the tangent: that frame turns about the tangent at
+    the rate ψ' sin θ along the axis, a section that cannot twist (κ₁ = 0) does not, so
+    χ = −∫₀ᴸ ψ' sin θ dX. None when the model lacks ψ or θ (then χ = 0)."""
+    if kin.tip_angles is None or None in kin.tip_angles:
+        return None
+    fields = {(f.group, f.power): f for f in kin.strain}
+    curvature, angle = fields[(INPLANE, -2)], fields[(OUTOFPLANE, -1)]
+    weights = -L * ca.DM(kin.rule.w)
+    kappa, theta = _field_values(curvature, q, L), _field_values(angle, q, L)
+    kappa_rate, theta_rate = _field_values(curvature, qd, L), _field_values(angle, qd, L)
+    sin, cos = ca.sin(theta), ca.cos(theta)
+    rate = ca.dot(weights, kappa_rate * sin + kappa * cos * theta_rate)
+    load = ca.dot(weights, 2 * kappa_rate * cos * theta_rate - kappa * sin * theta_rate**2)
+    cls = ca.MX if isinstance(L, ca.MX) else ca.SX
+    jacobian = ca.horzcat(
+        cls(1, kin.counts[AXIAL]),
+        ca.mtimes((weights * sin).T, L**curvature.power * ca.DM(curvature.table)),
+        ca.mtimes((weights * kappa * cos).T, L**angle.power * ca.DM(angle.table)),
     )
+    acceleration = None
+    if qdd is not None:
+        kappa_acc, theta_acc = _field_values(curvature, qdd, L), _field_values(angle, qdd, L)
+        acceleration = ca.dot(weights, kappa_acc * sin + kappa * cos * theta_acc) + load
+    return _Twist(ca.dot(weights, kappa * sin), rate, jacobian, load, acceleration)
 
 
 @dataclass
 class _TipMotion:
-    """The free end's coordinates y = (P, ψ, θ) (5, MX), ẏ, ∂y/∂q (5 × n), (d/dt ∂y/∂q) q̇
-    and, if q̈ was given, ÿ."""
+    """The free end's coordinates y = (P, ψ, θ) (5, MX), or (P, ψ, θ, χ) (6) when the model
+    has both angles, ẏ, ∂y/∂q, (d/dt ∂y/∂q) q̇ and, if q̈ was given, ÿ."""
 
     y: ca.MX
     rate: ca.MX
@@ -348,9 +389,13 @@ class _TipMotion:
     load: ca.MX
     acceleration: ca.MX | None
 
+    @property
+    def angles(self) -> int:
+        return self.y.numel() - 3
+
 
 def _tip_motion(kin: PointKinematics, q: list, qd: list, L, R, qdd: list | None = None):
-    """:class:`_TipMotion` of the free end (the angles are linear in q)."""
+    """:class:`_TipMotion` of the free end (ψ and θ are linear in q, χ is not)."""
     groups = (AXIAL, INPLANE, OUTOFPLANE)
     tip = _axis(kin, q, qd, L, R, groups, qdd, at_tip=True)
     assert kin.tip_angles is not None
@@ -361,17 +406,30 @@ def _tip_motion(kin: PointKinematics, q: list, qd: list, L, R, qdd: list | None 
         ])
         for f in kin.tip_angles
     ]  # fmt: skip
-    load = ca.vertcat(*tip.loads, 0, 0)
+    angles = [0 if f is None else _field_values(f, q, L, at_tip=True) for f in kin.tip_angles]
+    angle_rates = [0 if f is None else _field_values(f, qd, L, at_tip=True) for f in kin.tip_angles]
+    loads = [*tip.loads, 0, 0]
     acceleration = None
     if qdd is not None:
-        accelerations = [tip.accelerations[k] + tip.loads[k] for k in range(3)]
-        acceleration = ca.vertcat(*accelerations, _tip_angles(kin, qdd, L))
+        angle_accelerations = [
+            0 if f is None else _field_values(f, qdd, L, at_tip=True) for f in kin.tip_angles
+        ]
+        acceleration = [*[tip.accelerations[k] + tip.loads[k] for k in range(3)]]
+        acceleration += angle_accelerations
+    twist = _rigid_twist(kin, q, qd, L, qdd)
+    if twist is not None:
+        angles.append(twist.angle)
+        angle_rates.append(twist.rate)
+        rows.append(twist.jacobian)
+        loads.append(twist.load)
+        if acceleration is not None:
+            acceleration.append(twist.acceleration)
     return _TipMotion(
-        ca.vertcat(*tip.positions, _tip_angles(kin, q, L)),
-        ca.vertcat(*tip.velocities, _tip_angles(kin, qd, L)),
+        ca.vertcat(*tip.positions, *angles),
+        ca.vertcat(*tip.velocities, *angle_rates),
         ca.vertcat(*tip.jacobians, *rows),
-        load,
-        acceleration,
+        ca.vertcat(*loads),
+        None if acceleration is None else ca.vertcat(*acceleration),
     )
 
 
@@ -515,15 +573,15 @@ def point_mechanics(
     if body is None:
         return mass, force
     tip = _tip_motion(kin, groups, rates, L, R)
-    body_mass, b = body_equations()(
+    body_mass, b = body_equations(tip.angles)(
         tip.y, tip.rate, ca.vertcat(*omega), ca.vertcat(*accel), body.mass, body.offset,
         body.inertia,
     )  # fmt: skip
     if free_hub is None:  # ṙ = (ÿ, α) = Z q̈ + (h, α)
         Z, offset = ca.vertcat(tip.jacobian, ca.MX(3, n)), ca.vertcat(tip.load, *alpha)
     else:  # ṙ = (ÿ, 0, 0, θ̈) = Z Q̈ + (h, 0)
-        spin = ca.MX(8, 1)
-        spin[7] = 1
+        spin = ca.MX(tip.y.numel() + 3, 1)
+        spin[tip.y.numel() + 2] = 1
         Z = ca.horzcat(spin, ca.vertcat(tip.jacobian, ca.MX(3, n)))
         offset = ca.vertcat(tip.load, ca.MX(3, 1))
     return mass + ca.mtimes(Z.T, ca.mtimes(body_mass, Z)), force - ca.mtimes(
@@ -585,7 +643,7 @@ def point_outputs(
     mass = ca.sum1(masses)
     if body is not None:
         tip = _tip_motion(kin, groups, rates, L, R, accelerations)
-        shares = body_kinetics()(
+        shares = body_kinetics(tip.angles)(
             tip.y, tip.rate, tip.acceleration, *(ca.vertcat(*v) for v in (omega, alpha, accel)),
             body.mass, body.offset, body.inertia,
         )  # fmt: skip

@@ -107,14 +107,20 @@ def tangent_angles(tangent: ca.SX, in_plane: bool, out_of_plane: bool) -> ca.SX:
 
 
 def section_axes(angles: ca.SX) -> ca.SX:
-    """C(ψ, θ) = Rz(ψ)·Ry(−θ): the tip section's axes (columns) in the hub frame."""
+    """C(ψ, θ) = Rz(ψ)·Ry(−θ): the tip section's axes (columns) in the hub frame; with a
+    third angle χ, C(ψ, θ)·Rx(χ), the section turned by χ about the tangent."""
     psi, theta = angles[0], angles[1]
     cp, sp, ct, st = ca.cos(psi), ca.sin(psi), ca.cos(theta), ca.sin(theta)
-    return ca.vertcat(
+    axes = ca.vertcat(
         ca.horzcat(cp * ct, -sp, -cp * st),
         ca.horzcat(sp * ct, cp, -sp * st),
         ca.horzcat(st, 0, ct),
     )
+    if angles.numel() < 3:
+        return axes
+    cc, sc = ca.cos(angles[2]), ca.sin(angles[2])
+    turn = ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, cc, -sc), ca.horzcat(0, sc, cc))
+    return ca.mtimes(axes, turn)
 
 
 def truncated(expression: ca.SX, q: ca.SX, qd: ca.SX, order: int | None) -> ca.SX:
@@ -143,8 +149,10 @@ def tip_body_terms(
     axes = section_axes(angles)
     centre = position + ca.mtimes(axes, body.offset)
     velocity = ca.jtimes(centre, q, qd) + ca.cross(omega, centre)
-    rates = ca.jtimes(angles, q, qd)  # ψ̇, θ̇
+    rates = ca.jtimes(angles, q, qd)  # ψ̇, θ̇ (and χ̇)
     relative = ca.vertcat(rates[1] * ca.sin(angles[0]), -rates[1] * ca.cos(angles[0]), rates[0])
+    if angles.numel() == 3:  # χ̇ about the tangent, the first axis
+        relative += rates[2] * axes[:, 0]
     spin = ca.mtimes(axes.T, omega + relative)
     kinetic = 0.5 * body.mass * ca.dot(velocity, velocity) + 0.5 * ca.dot(body.inertia, spin * spin)
     return TipBodyTerms(
@@ -159,8 +167,9 @@ def tip_body_terms(
 
 
 @cache
-def body_equations() -> ca.Function:
-    """The body's Lagrange equations in the tip's own coordinates y = (P, ψ, θ), untruncated.
+def body_equations(angles: int = 2) -> ca.Function:
+    """The body's Lagrange equations in the tip's own coordinates y = (P, ψ, θ), untruncated
+    (``angles = 3``: y = (P, ψ, θ, χ), the section also turned by χ about the tangent).
 
     With the rates r = (ẏ, ω), T(y, r) and the potential V = m a_O·p_c of
     :func:`tip_body_terms`, the equations are E = M ṙ + b with M = ∂²T/∂r² (8×8) and
@@ -170,7 +179,7 @@ def body_equations() -> ca.Function:
     under y = Y(q), so the chain rule through q needs no second derivative of T.
     (y, ẏ, ω, a_O, m, e, J) → (M, b).
     """
-    y, yd, omega, accel, mass, offset, inertia = _body_symbols()
+    y, yd, omega, accel, mass, offset, inertia = _body_symbols(angles)
     terms = tip_body_terms(
         TipSymbols(mass, offset, inertia), y[:3], y[3:], omega, accel, y, yd, None
     )
@@ -185,13 +194,14 @@ def body_equations() -> ca.Function:
 
 
 @cache
-def body_kinetics() -> ca.Function:
-    """What the body adds to the outputs, untruncated, in the tip's coordinates y = (P, ψ, θ):
+def body_kinetics(angles: int = 2) -> ca.Function:
+    """What the body adds to the outputs, untruncated, in the tip's coordinates y = (P, ψ, θ)
+    (``angles = 3``: and χ):
     (y, ẏ, ÿ, ω, α, a_O, m, e, J) → (T, H = ∂T/∂ω, first moment S = m p_c, linear momentum
     Ṡ + ω × S, the force m a_c and the moment Ḣ + ω × H + S × a_O the body needs, about
     the origin, hub frame; a_c = p̈_c + 2ω × ṗ_c + α × p_c + ω × (ω × p_c) + a_O)."""
-    y, yd, omega, accel, mass, offset, inertia = _body_symbols()
-    ydd, alpha = ca.SX.sym("ydd", 5), ca.SX.sym("alpha", 3)
+    y, yd, omega, accel, mass, offset, inertia = _body_symbols(angles)
+    ydd, alpha = ca.SX.sym("ydd", 3 + angles), ca.SX.sym("alpha", 3)
     terms = tip_body_terms(
         TipSymbols(mass, offset, inertia), y[:3], y[3:], omega, accel, y, yd, None
     )
@@ -212,8 +222,9 @@ def body_kinetics() -> ca.Function:
     )  # fmt: skip
 
 
-def _body_symbols() -> tuple[ca.SX, ...]:
+def _body_symbols(angles: int) -> tuple[ca.SX, ...]:
     """y, ẏ, ω, a_O, m, e, J of :func:`body_equations` and :func:`body_kinetics`."""
-    names = (("y", 5), ("yd", 5), ("omega", 3), ("accel", 3), ("mass", 1), ("offset", 3),
-             ("inertia", 3))  # fmt: skip
+    size = 3 + angles
+    names = (("y", size), ("yd", size), ("omega", 3), ("accel", 3), ("mass", 1),
+             ("offset", 3), ("inertia", 3))  # fmt: skip
     return tuple(ca.SX.sym(name, size) for name, size in names)
