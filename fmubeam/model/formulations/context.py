@@ -141,9 +141,10 @@ class BeamEnergies:
 
     - ``tip_angles``: (ψ, θ), the angles of the deformed axis' tangent at the tip: ψ about
       the hub z axis (in the plane of spin), θ the elevation above that plane, so the
-      tangent is (cos θ cos ψ, cos θ sin ψ, sin θ). An angle the model cannot have (θ of a
-      planar model) is an exact zero. None: the formulation gives none, and a model of it
-      cannot carry a tip body;
+      tangent is (cos θ cos ψ, cos θ sin ψ, sin θ); a third angle χ, where given, turns the
+      tip section about the tangent (the torsionally rigid section of a bent axis). An
+      angle the model cannot have (θ of a planar model) is an exact zero. None: the
+      formulation gives none, and a model of it cannot carry a tip body;
     - ``dissipation``: ½∫(EI_z κ̇_z² + EI_y κ̇_y²) dx, the rates of the formulation's own
       bending curvatures κ in its bending energy, SX in q and q̇: Kelvin–Voigt damping
       with retardation time η adds the generalised force −η ∂(dissipation)/∂q̇. None: the

@@ -64,10 +64,20 @@ times the cost of one right-hand side.
 
 A body at the tip, Kelvin–Voigt damping and a mount on a bus are carried by the mass points
 as well. The body sits at the exact tip position (the running integral at ξ = 1) with the
-exact tip angles ψ(L), θ(L) of the section-angle fields; its kinetic energy and the
-potential of the origin's acceleration on it are untruncated (``body_kinetic_order`` is
-None), and its Lagrange equations, derived by CasADi in the tip's coordinates (P, ψ, θ),
-reach q through their Jacobian (:func:`fmubeam.model.tip.body_equations`). With a body of
+exact tip angles ψ(L), θ(L) of the section-angle fields, in the section of the torsionally
+rigid beam: the twist-free frame Rz(ψ)Ry(−θ) of the tangent turns about it at the rate
+ψ' sin θ along the bent axis, the section does not, so the body's axes are
+Rz(ψ)Ry(−θ)Rx(χ) with χ = −∫₀ᴸ ψ' sin θ dX (by the quadrature of the points;
+:func:`fmubeam.model.pointwise._rigid_twist`). A moment about the tangent, such as that
+of a panel off the axis accelerated across it, then reaches the bending: on Kane's
+spin-up with a 5 kg panel 0.5 m above the axis, 6 + 6 functions put ``tip.w`` within
+5.6e-6 m of the 3D reference rod with GJ = 1000 EI over 0–15 s, 2.2e-3 m without χ
+(``tests/test_appendage.py``). Torsion itself (GJ, ρI_p) is not modelled, and the
+bending energy keeps the twist-free frame's curvatures (χ along the axis would turn them
+where EI_y ≠ EI_z). The body's kinetic energy and the potential of the origin's
+acceleration on it are untruncated (``body_kinetic_order`` is None), and its Lagrange
+equations, derived by CasADi in the tip's coordinates (P, ψ, θ, χ), reach q through their
+Jacobian (:func:`fmubeam.model.tip.body_equations`). With a body of
 some mass or inertia the last four bending functions (of four or more) are the static
 deflections under a tip force, a tip moment and the two distributed loads, and the strain
 functions are the slopes of sin(iπξ/2), some non-zero at the tip, where the body's tension
