@@ -8,7 +8,9 @@ open section with EI_y = 10 EI_z, and a torsionally stiff boom (GJ = 1000 EI, th
 torsionally rigid limit). Each is :func:`fmubeam.studies.reference.rod_run.converged_rod`
 over 0–15 s at (4, 0.02 s), (8, 0.01 s), (16, 0.005 s) with its estimated errors; the
 table (written to benchmarks/results/rod_panel.md) gives the peaks, the estimated
-errors and how far torsion moves the tip from the torsionally stiff boom.
+errors and how far torsion moves the tip from the torsionally stiff boom, and a second
+table the units' max |error| of tip v and w against each (``exact`` 6 + 6, ``kane``
+4 + 4; neither has torsion) with their run times (CasADi IDAS at 1e-10).
 
     python benchmarks/rod_panel.py
 """
@@ -18,14 +20,18 @@ from __future__ import annotations
 import datetime
 import os
 import platform
+import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from fmubeam.model.assembly import build_model
 from fmubeam.model.beam import preset
 from fmubeam.model.hub import HubMotion
+from fmubeam.model.modes import Modes
 from fmubeam.model.tip import TipBody
+from fmubeam.runtime.oracle import simulate_model
 from fmubeam.studies.reference.rod import Rod
 from fmubeam.studies.reference.rod_run import OUTPUTS, converged_rod, hub_rates
 
@@ -82,6 +88,33 @@ def main() -> None:
             f"{np.max(np.abs(run.tip_twist)):.5f} | {moved} | {errors} | "
             f"{run.error['tip_twist']:.1e} | {run.wall_time:.0f} |"
         )
+    lines += [
+        "",
+        "Units without torsion against each case: max |error| of tip v / w (m) over "
+        f"0–{T_END:g} s, and the wall time of the model's CasADi run (IDAS, rtol 1e-10; "
+        "not a compiled unit).",
+        "",
+        "| unit | " + " | ".join(runs) + " |",
+        "|---|" + "---:|" * len(runs),
+    ]
+    for key, modes in (("exact", Modes(6, 6, 3)), ("kane", Modes(4, 4, 2))):
+        cells = []
+        for name, run in runs.items():
+            beam = cases()[name].beam
+            model = build_model(
+                key, beam, HubMotion(Omega_s=4.0), modes, outputs=["tip.v", "tip.w"]
+            )
+            started = time.perf_counter()
+            result = simulate_model(
+                model, stop_time=T_END, output_interval=0.05, rtol=1e-10, atol=1e-10
+            )
+            seconds = time.perf_counter() - started
+            dv = np.max(np.abs(result["tip.v"] - run.tip_v))
+            dw = np.max(np.abs(result["tip.w"] - run.tip_w))
+            cells.append(f"{dv:.1e} / {dw:.1e} ({seconds:.1f} s)")
+            print(key, name, cells[-1], flush=True)
+        label = f"{key} {modes.inplane} + {modes.outofplane}"
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     RESULTS.write_text(text, encoding="utf-8")
     print(text)
