@@ -21,7 +21,6 @@ import datetime
 import os
 import platform
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -56,7 +55,6 @@ def cases() -> dict[str, Rod]:
 
 
 def main() -> None:
-    warnings.simplefilter("ignore", FutureWarning)
     rates = hub_rates(HubMotion(Omega_s=4.0))
     runs = {}
     for name, rod in cases().items():

@@ -12,7 +12,6 @@ rigid-body loads of a rod.
 from __future__ import annotations
 
 import math
-import warnings
 
 import casadi as ca
 import numpy as np
@@ -661,9 +660,7 @@ def test_exact_carries_a_panel_across_the_axis_through_the_torsionally_rigid_bea
     beam = kane.with_values(tip=panel)
     hub = HubMotion(Omega_s=4.0)
     rod = Rod(beam, GJ=1000 * kane.EI, rhoIp=2 * kane.rhoA * kane.EI / kane.EA)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        truth = simulate_rod(rod, hub_rates(hub), t_end=8.0, n_elements=8, output_interval=0.05)
+    truth = simulate_rod(rod, hub_rates(hub), t_end=8.0, n_elements=8, output_interval=0.05)
     model = build_model("exact", beam, hub, Modes(inplane=6, outofplane=6, axial=3))
     result = simulate_model(model, stop_time=8.0, output_interval=0.05, rtol=1e-10, atol=1e-10)
     assert np.max(np.abs(truth.tip_w)) > 0.1

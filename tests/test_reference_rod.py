@@ -23,7 +23,6 @@ from fmubeam.studies.reference.rod_run import converged_rod, hub_rates, simulate
 KANE = preset("kane1987")
 GJ = KANE.EI / 1.3  # a closed thin-walled tube
 RHO_IP = 2 * KANE.rhoA * KANE.EI / KANE.EA  # ρ I_p = ρA · 2I/A of a tube
-pytestmark = pytest.mark.filterwarnings("ignore::FutureWarning")
 
 
 def test_static_tip_twist_is_TL_over_GJ() -> None:
@@ -141,3 +140,18 @@ def test_refinement_bounds_the_error_of_its_finest_run() -> None:
         assert actual < 2 * estimate.error[key] + newton, key
         if estimate.error[key] > newton:
             assert estimate.orders[key] > 2.5, key
+
+
+def test_bad_input_is_refused_with_what_is_allowed() -> None:
+    with pytest.raises(ValueError, match="GJ must be a finite number > 0"):
+        Rod(KANE, GJ=-1.0, rhoIp=RHO_IP)
+    with pytest.raises(ValueError, match="uniform"):
+        Rod(KANE.with_values(EI_shape=(1.0, -0.5)), GJ=GJ, rhoIp=RHO_IP)
+    with pytest.raises(ValueError, match="hub kind 'spinup' or 'constant'"):
+        hub_rates(HubMotion(kind="input"))
+    with pytest.raises(ValueError, match="rates must be a callable"):
+        simulate_rod(Rod(KANE, GJ=GJ, rhoIp=RHO_IP), "spinup")
+    with pytest.raises(ValueError, match="each level must double"):
+        converged_rod(
+            Rod(KANE, GJ=GJ, rhoIp=RHO_IP), hub_rates(HubMotion()), levels=((4, 0.02), (6, 0.01))
+        )
