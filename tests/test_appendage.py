@@ -652,7 +652,7 @@ def test_exact_carries_a_panel_across_the_axis_through_the_torsionally_rigid_bea
     its centre puts a moment about the tip tangent that the bent, torsionally rigid beam
     carries into out-of-plane bending, and the twist-free frame of the tangent turns by
     χ = −∫ψ' sin θ dX from the section. Against the 3D reference rod with GJ = 1000 EI (8
-    elements, 0–8 s): tip.w within 2e-5 m, the sum of the rod's mesh error (about 3e-6 m),
+    elements, 0–8 s): tip.w and tip.u within 2e-5 m, the sum of the rod's mesh error (about 3e-6 m),
     the effect of its residual twist (about 5e-6 m) and exact's own; with the body in the
     tangent's twist-free frame the error was 2.2e-3 m."""
     kane = preset("kane1987")
@@ -665,3 +665,6 @@ def test_exact_carries_a_panel_across_the_axis_through_the_torsionally_rigid_bea
     result = simulate_model(model, stop_time=8.0, output_interval=0.05, rtol=1e-10, atol=1e-10)
     assert np.max(np.abs(truth.tip_w)) > 0.1
     assert np.max(np.abs(result["tip.w"] - truth.tip_w)) < 2e-5
+    # tip.u, the foreshortening of both bendings and the stretch, out of plane as well
+    assert np.max(np.abs(truth.tip_u)) > 0.05
+    assert np.max(np.abs(result["tip.u"] - truth.tip_u)) < 2e-5
