@@ -61,6 +61,7 @@ from fmubeam.model.parameters import HUB_PARAMETERS, check_fixed, parameter
 from fmubeam.model.point_assembly import expanded, point_mechanics_of
 from fmubeam.model.pointwise import AxialTreatment, axial_treatment, strain_basis_energies
 from fmubeam.model.tip import TipBody
+from fmubeam.model.twist import check_torsion, twist_states
 
 __all__ = ["ALL_OUTPUTS", "available_outputs", "build_model", "unpruned_model"]
 
@@ -165,7 +166,15 @@ def check_request(
             'mount; allowed: axial_basis "auto", "rod" or "complete" for it, or the '
             "formulation exact"
         )
+    if modes.torsion:
+        check_torsion(request.treatment, modes, beam, request.free)
     return request
+
+
+def _present(fields: dict, rigid: dict) -> dict:
+    """``fields`` without the entries at their ``rigid`` value (a request without torsion
+    reads as it did before torsion existed)."""
+    return {k: v for k, v in fields.items() if k not in rigid or v != rigid[k]}
 
 
 def request_text(request: Request) -> str | None:
@@ -176,9 +185,9 @@ def request_text(request: Request) -> str | None:
     return json.dumps(
         {
             "formulation": request.spec.key,
-            "beam": asdict(request.beam),
+            "beam": _present(asdict(request.beam), {"GJ": None, "rhoIp": None}),
             "hub": asdict(request.hub),
-            "modes": asdict(request.modes),
+            "modes": _present(asdict(request.modes), {"torsion": 0}),
             "outputs": request.outputs,
             "name": request.name,
             "fixed": request.fixed,
@@ -217,6 +226,9 @@ def declare_symbols(request: Request) -> tuple[BeamSymbols, _Parameters]:
         parameters.declare(name)
     if nw:
         parameters.declare("beam.EI_w")
+    if request.modes.torsion:
+        parameters.declare("beam.GJ")
+        parameters.declare("beam.rhoIp")
     if spec.has_axial_field:  # every formulation whose equations use EA has one
         parameters.declare("beam.EA")
     parameters.declare("hub.R")
@@ -467,12 +479,13 @@ def mechanics_of(
 
 
 def coordinate_names(request: Request) -> list[str]:
-    """Names of the generalised coordinates: hub angle (free hub), axial, v, w."""
+    """Names of the generalised coordinates: hub angle (free hub), axial, v, w, twist."""
     na, nv, nw = request.counts
     names = ["hub.theta"] if request.free else []
     names += [f"q.{request.spec.axial_coordinate}[{i + 1}]" for i in range(na)]
     names += [f"q.v[{j + 1}]" for j in range(nv)]
     names += [f"q.w[{j + 1}]" for j in range(nw)]
+    names += [f"q.phi[{i + 1}]" for i in range(request.modes.torsion)]
     return names
 
 
@@ -619,7 +632,8 @@ def _state_variables(request: Request, axial_states: bool = True) -> list[Variab
                     nominal=nominal * frequency,
                 )
             )
-    return positions + rates
+    twist_positions, twist_rates = twist_states(beam, request.modes.torsion)
+    return positions + twist_positions + rates + twist_rates
 
 
 INPUTS = {
@@ -754,6 +768,10 @@ def to_model(
             ("a body at the tip", beam.tip),
             ("Kelvin-Voigt damping", beam.damping),
             ("mounted on a bus", hub.mount),
+            (
+                f"torsion with {request.modes.torsion} twist functions",
+                request.modes.torsion or None,
+            ),
         )
         if present is not None
     ]
@@ -783,6 +801,7 @@ def to_model(
             inplane=nv,
             outofplane=nw,
             axial=na,
+            torsion=request.modes.torsion,
             axial_basis=symbols.axial_basis,
             axial_field=("quasi_static" if mechanics.algebraic else "dynamic") if na else None,
             fixed={**folded, **hub_fixed},

@@ -84,7 +84,10 @@ class BeamProperties:
     """A straight cantilever beam, clamped at the hub.
 
     ``EI`` is the in-plane (chordwise, v) bending stiffness EI_z; ``EI_w`` the out-of-plane
-    (flapwise, w) stiffness EI_y, equal to ``EI`` unless given.
+    (flapwise, w) stiffness EI_y, equal to ``EI`` unless given. ``GJ`` [N·m²] the
+    torsional stiffness and ``rhoIp`` [kg·m] the torsional inertia per unit length, both
+    or neither: None leaves the beam torsionally rigid (only ``exact`` models torsion,
+    with ``Modes.torsion`` twist functions).
     """
 
     L: float
@@ -92,6 +95,8 @@ class BeamProperties:
     EI: float
     EA: float
     EI_w: float | None = None
+    GJ: float | None = None
+    rhoIp: float | None = None
     rhoA_shape: tuple[float, ...] = UNIFORM
     EI_shape: tuple[float, ...] = UNIFORM
     EA_shape: tuple[float, ...] = UNIFORM
@@ -104,6 +109,14 @@ class BeamProperties:
             object.__setattr__(self, key, _check_positive(key, getattr(self, key)))
         ei_w = self.EI if self.EI_w is None else _check_positive("EI_w", self.EI_w)
         object.__setattr__(self, "EI_w", ei_w)
+        if (self.GJ is None) != (self.rhoIp is None):
+            raise ValueError(
+                f"beam GJ and rhoIp come together (torsion) or not at all (torsionally rigid), "
+                f"got GJ = {self.GJ!r}, rhoIp = {self.rhoIp!r}"
+            )
+        for key in ("GJ", "rhoIp"):
+            if getattr(self, key) is not None:
+                object.__setattr__(self, key, _check_positive(key, getattr(self, key)))
         for key in ("rhoA_shape", "EI_shape", "EA_shape"):
             object.__setattr__(self, key, _check_shape(key, getattr(self, key)))
         if self.tip is not None and not isinstance(self.tip, TipBody):

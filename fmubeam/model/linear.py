@@ -25,7 +25,7 @@ only at the spin its load was computed for.
 
 :func:`modal_analysis` gives, for every pair of eigenvalues of ``A``, the frequency
 (|Im λ|), the natural frequency (|λ|), the damping ratio (−Re λ / |λ|), the field of
-coordinates the mode shape lives in (axial, in-plane, out-of-plane, hub) and its kind:
+coordinates the mode shape lives in (axial, in-plane, out-of-plane, twist, hub) and its kind:
 ``oscillatory``, ``divergent`` (a real pair, one positive: buckled by the centrifugal
 softening, as ``conventional`` in-plane above its first bending frequency) or ``rigid``
 (λ = 0: the spin angle of a free hub). A mode that is not oscillatory has frequency 0.
@@ -43,7 +43,13 @@ import numpy as np
 
 from fmubeam.model.contract import Model
 
-FIELDS = {"q.v": "in-plane", "q.w": "out-of-plane", "hub.theta": "hub", "hub.omega": "hub"}
+FIELDS = {
+    "q.v": "in-plane",
+    "q.w": "out-of-plane",
+    "q.phi": "twist",
+    "hub.theta": "hub",
+    "hub.omega": "hub",
+}
 NEWTON_TOLERANCE = 1e-12
 # |λ| below this fraction of the largest |λ| counts as zero (a rigid-body mode)
 RIGID_TOLERANCE = 1e-9

@@ -187,7 +187,9 @@ class Modes:
     """How many assumed modes each displacement gets.
 
     ``axial`` is ignored by formulations without an axial coordinate; ``outofplane = 0``
-    gives a planar model (no w, no out-of-plane loads). ``axial_basis`` and
+    gives a planar model (no w, no out-of-plane loads); ``torsion`` twist functions
+    (``exact`` only, with both bending planes and a beam with ``GJ``; 0: torsionally
+    rigid). ``axial_basis`` and
     ``axial_field`` say how the axial field is discretised and whether its coordinates are
     states (:data:`MODES_AXIAL_BASES`, :data:`AXIAL_FIELDS`; "auto" picks, per formulation,
     what :func:`fmubeam.model.pointwise.axial_treatment` documents).
@@ -196,6 +198,7 @@ class Modes:
     inplane: int = 4
     outofplane: int = 0
     axial: int = 1
+    torsion: int = 0
     axial_basis: str = "auto"
     axial_field: str = "auto"
 
@@ -208,7 +211,7 @@ class Modes:
             raise ValueError(
                 f"unknown axial field {self.axial_field!r}; allowed: {', '.join(AXIAL_FIELDS)}"
             )
-        for key in ("inplane", "outofplane", "axial"):
+        for key in ("inplane", "outofplane", "axial", "torsion"):
             value = getattr(self, key)
             if not isinstance(value, int) or isinstance(value, bool):
                 raise ValueError(f"number of {key} modes must be an integer, got {value!r}")

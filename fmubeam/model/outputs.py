@@ -19,6 +19,7 @@ ALL_OUTPUTS = (
     "tip.u",
     "tip.v",
     "tip.w",
+    "tip.twist",
     "hub.theta",
     "hub.omega",
     "hub.torque",
@@ -34,6 +35,7 @@ ALL_OUTPUTS = (
 )
 
 UNITS = {
+    "tip.twist": "rad",
     "tip": "m",
     "hub.theta": "rad",
     "hub.omega": "rad/s",
@@ -48,6 +50,7 @@ DESCRIPTIONS = {
     "tip.u": "axial tip displacement (stretch and foreshortening), hub frame",
     "tip.v": "in-plane tip displacement, hub frame",
     "tip.w": "out-of-plane tip displacement, hub frame",
+    "tip.twist": "tip section's turn about the tangent from the tangent's twist-free frame",
     "hub.theta": "hub spin angle",
     "hub.omega": "hub spin rate",
     "hub.torque": "torque needed to drive the hub along its prescribed motion",
@@ -99,6 +102,7 @@ def available_outputs(
         "tip.u": spec.axial != "rigid",
         "tip.v": modes.inplane > 0,
         "tip.w": modes.outofplane > 0,
+        "tip.twist": modes.torsion > 0,
         "hub.theta": hub.kind in ("spinup", "constant"),
         "hub.omega": hub.kind in ("spinup", "constant"),
         "hub.torque": hub.kind != "free",
@@ -123,7 +127,7 @@ class OutputParts:
     moment the beam needs about the hub origin (3-vectors), the spin rate ω₃ and ω̇₃, and
     the physical parameters by equation key (R, L, J); ``hub_omega3``: the spin rate the
     hub's own inertia J has (a mounted beam's bus rate), ω₃ if None; ``alpha3`` is the
-    acceleration J has."""
+    acceleration J has; ``twist`` the tip twist of a model with torsion."""
 
     tip: Sequence
     tip_axial_offset: object
@@ -136,6 +140,7 @@ class OutputParts:
     alpha3: object
     parameters: Mapping[str, object]
     hub_omega3: object = None
+    twist: object = None
 
 
 def output_candidates(
@@ -152,6 +157,8 @@ def output_candidates(
         candidates["tip.v"] = parts.tip[1]
     if modes.outofplane:
         candidates["tip.w"] = parts.tip[2]
+    if modes.torsion:
+        candidates["tip.twist"] = parts.twist
     if hub.kind in ("spinup", "constant"):
         candidates["hub.theta"] = None
         candidates["hub.omega"] = parts.omega3

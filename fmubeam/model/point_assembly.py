@@ -27,6 +27,7 @@ from fmubeam.model.outputs import OutputParts, output_candidates
 from fmubeam.model.points import PointKinematics
 from fmubeam.model.pointwise import axial_stiffness, point_mechanics, point_outputs
 from fmubeam.model.tip import TipSymbols
+from fmubeam.model.twist import twist_field, twist_terms
 
 
 def _parameter_values(
@@ -107,6 +108,11 @@ def point_mechanics_of(
     body = _body(values) if beam.tip is not None else None
     eta = values["eta"] if beam.damping is not None else None
     zero = [ca.MX(0)] * 3
+    field = None
+    if modes.torsion:  # never with a free hub (checked with the request)
+        tip = beam.tip
+        loaded = tip is not None and (tip.mass > 0 or any(tip.inertia))
+        field = twist_field(modes.torsion, kin.rule.xi, loaded)
     if hub.kind == "free":  # Q = (θ, q), ω = θ̇, the applied torque on the hub row
         q, qd, qdd = Q[1:], Qd[1:], Qdd[1:]
         omega, alpha, accel = [zero[0], zero[0], Qd[0]], [zero[0], zero[0], Qdd[0]], zero
@@ -117,10 +123,16 @@ def point_mechanics_of(
     else:
         q, qd, qdd = Q, Qd, Qdd
         omega, alpha, accel = _vectors(motion)
+        twist = None
+        if field is not None:
+            twist = twist_terms(kin, field, beam.EI_shape, values, q, qd, omega, alpha)[0]
         mass, force = point_mechanics(
-            kin, values, shapes, q, qd, omega, alpha, accel, body=body, eta=eta
+            kin, values, shapes, q, qd, omega, alpha, accel, body=body, eta=eta, twist=twist
         )
-    made = point_outputs(kin, values, shapes, q, qd, qdd, omega, alpha, accel, body)
+    measured = None
+    if field is not None:
+        measured = twist_terms(kin, field, beam.EI_shape, values, q, qd, omega, alpha, qdd)
+    made = point_outputs(kin, values, shapes, q, qd, qdd, omega, alpha, accel, body, measured)
     kinetics = BeamKinetics(*(made[name] for name in BEAM_KINETICS))
     hub_omega, hub_alpha = ca.vertcat(*omega), ca.vertcat(*alpha)
     if hub.mount is not None:  # in bus axes, about the bus's reference point
@@ -143,6 +155,7 @@ def point_mechanics_of(
         alpha3=hub_alpha[2],
         parameters=values,
         hub_omega3=hub_omega[2],
+        twist=made["twist"],
     )
     candidates = output_candidates(spec, hub, modes, parts)
     y = [candidates[name] for name in wanted if name != "hub.theta"]

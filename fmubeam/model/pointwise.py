@@ -55,7 +55,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import casadi as ca
 import numpy as np
@@ -65,6 +65,9 @@ from fmubeam.model.kinematics import polynomial_shape
 from fmubeam.model.modes import axial_shapes, bending_shapes, corrected_bending_shapes
 from fmubeam.model.points import PointField, PointKinematics, point_rule
 from fmubeam.model.tip import TipSymbols, body_equations, body_kinetics
+
+if TYPE_CHECKING:
+    from fmubeam.model.twist import TwistTerms
 
 KINEMATICS = ("exact", "moderate", "green")
 MIN_POINTS = 8
@@ -433,6 +436,27 @@ def _tip_motion(kin: PointKinematics, q: list, qd: list, L, R, qdd: list | None 
     )
 
 
+def _twisted(tip: _TipMotion, twist: TwistTerms | None) -> _TipMotion:
+    """The tip motion with the elastic twist φ(L) added to the section's turn χ (the
+    twist coordinates' columns appended to ∂y/∂q); ``tip`` itself without torsion."""
+    if twist is None:
+        return tip
+    row, nt = ca.DM(twist.tip[None, :]), twist.tip.size
+    jacobian = ca.vertcat(
+        ca.horzcat(tip.jacobian[:5, :], ca.MX(5, nt)), ca.horzcat(tip.jacobian[5, :], row)
+    )
+    acceleration = tip.acceleration
+    if acceleration is not None:
+        acceleration = ca.vertcat(acceleration[:5], acceleration[5] + ca.mtimes(row, twist.qdd))
+    return _TipMotion(
+        ca.vertcat(tip.y[:5], tip.y[5] + ca.mtimes(row, twist.q)),
+        ca.vertcat(tip.rate[:5], tip.rate[5] + ca.mtimes(row, twist.qd)),
+        jacobian,
+        tip.load,
+        acceleration,
+    )
+
+
 def _cross(a: list, b: list) -> list:
     """a × b for 3-vectors given as lists of (scalar or column) expressions."""
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
@@ -524,6 +548,7 @@ def point_mechanics(
     free_hub: ca.MX | None = None,
     body: TipSymbols | None = None,
     eta: ca.MX | None = None,
+    twist: TwistTerms | None = None,
 ) -> tuple[ca.MX, ca.MX]:
     """Lagrange's equations M Q̈ = f of the mass points, as MX.
 
@@ -537,7 +562,9 @@ def point_mechanics(
     ``body``: a rigid body at the tip (its parameters as MX), whose equations in the tip's
     coordinates (:func:`fmubeam.model.tip.body_equations`) reach Q through the Jacobian of
     y = (P, ψ, θ); ``eta``: Kelvin–Voigt damping, the force −η ∂D/∂q̇ of the dissipation
-    D = ½ Σₙ L wₙ (EI κ̇² + EI_w κ̇_w²) of the curvatures of U.
+    D = ½ Σₙ L wₙ (EI κ̇² + EI_w κ̇_w²) of the curvatures of U; ``twist``: torsion's terms
+    (:mod:`fmubeam.model.twist`; q then ends with the twist coordinates, the body sits on
+    the section turned by χ + φ).
     """
     counts = np.cumsum([0, *kin.counts])
     groups = [q[counts[g] : counts[g + 1]] for g in range(3)]
@@ -551,7 +578,7 @@ def point_mechanics(
     loads = [
         axis.loads[k] + 2 * coriolis[k] + centripetal[k] + euler[k] + accel[k] for k in range(3)
     ]
-    n = q.numel()
+    n = int(counts[-1])
     mass = ca.MX(n, n)
     _, gradient = _strain_energy(kin, groups, L, stiffness)
     force = -gradient
@@ -570,9 +597,14 @@ def point_mechanics(
         hub_force = -ca.dot(masses, arm[0] * loads[0] + arm[1] * loads[1])
         mass = ca.vertcat(ca.horzcat(hub_mass, coupling.T), ca.horzcat(coupling, mass))
         force = ca.vertcat(hub_force, force)
+    if twist is not None:
+        nt = twist.tip.size
+        mass = ca.diagcat(mass, ca.MX(nt, nt)) + twist.mass
+        force = ca.vertcat(force, ca.MX(nt, 1)) + twist.force
+        n += nt
     if body is None:
         return mass, force
-    tip = _tip_motion(kin, groups, rates, L, R)
+    tip = _twisted(_tip_motion(kin, groups, rates, L, R), twist)
     body_mass, b = body_equations(tip.angles)(
         tip.y, tip.rate, ca.vertcat(*omega), ca.vertcat(*accel), body.mass, body.offset,
         body.inertia,
@@ -600,13 +632,15 @@ def point_outputs(
     alpha: list,
     accel: list,
     body: TipSymbols | None = None,
+    twist: tuple[TwistTerms, list] | None = None,
 ) -> dict[str, list | ca.MX]:
     """What the outputs are made of, as MX: the tip position, T and U of the beam, its
     angular momentum H = Σ m p × (ṗ + ω × p) and the force Σ m a and moment Σ m p × a
     of the points' inertial accelerations a (the load the beam needs, about the origin),
     its mass, first moment Σ m p and linear momentum Σ m (ṗ + ω × p) (3-vectors); with a
     ``body`` at the tip its shares of all but the tip and U added
-    (:func:`fmubeam.model.tip.body_kinetics`)."""
+    (:func:`fmubeam.model.tip.body_kinetics`); ``twist``: torsion's terms and its (T, ΔU,
+    h, ḣ) (:func:`fmubeam.model.twist.twist_terms`), added, and the tip twist χ + φ."""
     counts = np.cumsum([0, *kin.counts])
     groups = [q[counts[g] : counts[g + 1]] for g in range(3)]
     rates = [qd[counts[g] : counts[g + 1]] for g in range(3)]
@@ -641,8 +675,16 @@ def point_outputs(
         "moment": total(moment),
     }
     mass = ca.sum1(masses)
+    terms, turn = None, None
+    if twist is not None:
+        terms, (rotary, added, h, h_rate) = twist
+        made["kinetic"] += rotary
+        strain = strain + added
+        made["H"] += h
+        made["moment"] += h_rate + ca.vertcat(*_cross(omega, [h[k] for k in range(3)]))
+        turn = _tip_angles(kin, groups, L)[2] + ca.mtimes(ca.DM(terms.tip[None, :]), terms.q)
     if body is not None:
-        tip = _tip_motion(kin, groups, rates, L, R, accelerations)
+        tip = _twisted(_tip_motion(kin, groups, rates, L, R, accelerations), terms)
         shares = body_kinetics(tip.angles)(
             tip.y, tip.rate, tip.acceleration, *(ca.vertcat(*v) for v in (omega, alpha, accel)),
             body.mass, body.offset, body.inertia,
@@ -650,7 +692,8 @@ def point_outputs(
         for name, share in zip(made, shares, strict=True):
             made[name] = made[name] + share
         mass = mass + body.mass
-    return {"tip": _tip(kin, groups, L, R), "strain": strain, "mass": mass, **made}
+    tip_position = _tip(kin, groups, L, R)
+    return {"tip": tip_position, "strain": strain, "mass": mass, "twist": turn, **made}
 
 
 def axial_stiffness(kin: PointKinematics, EA, L, ea_shape: tuple[float, ...]):

@@ -6,6 +6,7 @@ is never ignored. A bare name is a scene shipped with fmubeam (package data).
 from __future__ import annotations
 
 import difflib
+import logging
 import math
 import re
 import reprlib
@@ -46,7 +47,9 @@ _TOP_KEYS = (
 )
 
 
-_BEAM_NUMBERS = ("L", "rhoA", "EI", "EA", "EI_w")
+_BEAM_NUMBERS = ("L", "rhoA", "EI", "EA", "EI_w", "GJ", "rhoIp")
+_LOG = logging.getLogger(__name__)
+_BEAM_OPTIONAL = ("EI_w", "GJ", "rhoIp")
 _BEAM_SHAPES = ("rhoA_shape", "EI_shape", "EA_shape")
 _HUB_KEYS_OF_KIND = {  # besides kind, J and R
     "spinup": ("Omega_s", "T_s"),
@@ -217,7 +220,7 @@ def _read_beam(check: _Checker, data: dict) -> BeamProperties:
         name = preset_name
         values = {k: getattr(base, k) for k in (*_BEAM_NUMBERS, *_BEAM_SHAPES)}
     for key in _BEAM_NUMBERS:
-        required = "preset" not in table and key != "EI_w"
+        required = "preset" not in table and key not in _BEAM_OPTIONAL
         if key in table or required:
             values[key] = check.number(table, f"beam.{key}", _MISSING, positive=True)
     for key in _BEAM_SHAPES:
@@ -233,6 +236,8 @@ def _read_beam(check: _Checker, data: dict) -> BeamProperties:
         beam = BeamProperties(name=name, **values)  # type: ignore[arg-type]
     except ValueError as error:
         raise SceneError(f"{check.source}: [beam]: {error}") from None
+    if beam.GJ is None:
+        _LOG.info("%s: [beam] has no GJ: the beam is torsionally rigid", check.source)
     return replace(beam, tip=_read_tip(check, data), damping=_read_damping(check, data))
 
 
@@ -304,12 +309,12 @@ def _read_mount(check: _Checker, data: dict, kind: str) -> Mount | None:
 
 
 def _read_modes(check: _Checker, data: dict) -> Modes:
-    keys = ("inplane", "outofplane", "axial", "axial_basis", "axial_field")
+    keys = ("inplane", "outofplane", "axial", "torsion", "axial_basis", "axial_field")
     table = check.table(data, "modes", keys, False)
     defaults = Modes()
     modes = {
         key: check.integer(table, f"modes.{key}", getattr(defaults, key), 0, MAX_MODES)
-        for key in keys[:3]
+        for key in keys[:4]
     }
     basis = check.choice(table, "modes.axial_basis", MODES_AXIAL_BASES, defaults.axial_basis)
     field = check.choice(table, "modes.axial_field", AXIAL_FIELDS, defaults.axial_field)
