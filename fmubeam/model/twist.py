@@ -24,6 +24,7 @@ running integral, and their Lagrange terms are CasADi's derivatives of these two
 from __future__ import annotations
 
 from dataclasses import dataclass
+
 import casadi as ca
 import numpy as np
 
