@@ -61,7 +61,7 @@ from fmubeam.model.parameters import HUB_PARAMETERS, check_fixed, parameter
 from fmubeam.model.point_assembly import expanded, point_mechanics_of
 from fmubeam.model.pointwise import AxialTreatment, axial_treatment, strain_basis_energies
 from fmubeam.model.tip import TipBody
-from fmubeam.model.twist import check_torsion, twist_states
+from fmubeam.model.twist import check_torsion, with_twist_states, without_rigid_torsion
 
 __all__ = ["ALL_OUTPUTS", "available_outputs", "build_model", "unpruned_model"]
 
@@ -166,15 +166,8 @@ def check_request(
             'mount; allowed: axial_basis "auto", "rod" or "complete" for it, or the '
             "formulation exact"
         )
-    if modes.torsion:
-        check_torsion(request.treatment, modes, beam, request.free)
+    check_torsion(request.treatment, modes, beam, request.free)
     return request
-
-
-def _present(fields: dict, rigid: dict) -> dict:
-    """``fields`` without the entries at their ``rigid`` value (a request without torsion
-    reads as it did before torsion existed)."""
-    return {k: v for k, v in fields.items() if k not in rigid or v != rigid[k]}
 
 
 def request_text(request: Request) -> str | None:
@@ -185,9 +178,9 @@ def request_text(request: Request) -> str | None:
     return json.dumps(
         {
             "formulation": request.spec.key,
-            "beam": _present(asdict(request.beam), {"GJ": None, "rhoIp": None}),
+            "beam": without_rigid_torsion(asdict(request.beam)),
             "hub": asdict(request.hub),
-            "modes": _present(asdict(request.modes), {"torsion": 0}),
+            "modes": without_rigid_torsion(asdict(request.modes)),
             "outputs": request.outputs,
             "name": request.name,
             "fixed": request.fixed,
@@ -226,9 +219,8 @@ def declare_symbols(request: Request) -> tuple[BeamSymbols, _Parameters]:
         parameters.declare(name)
     if nw:
         parameters.declare("beam.EI_w")
-    if request.modes.torsion:
-        parameters.declare("beam.GJ")
-        parameters.declare("beam.rhoIp")
+    for name in ("beam.GJ", "beam.rhoIp") if request.modes.torsion else ():
+        parameters.declare(name)
     if spec.has_axial_field:  # every formulation whose equations use EA has one
         parameters.declare("beam.EA")
     parameters.declare("hub.R")
@@ -589,8 +581,7 @@ def _state_variables(request: Request, axial_states: bool = True) -> list[Variab
     """Names, units and realistic nominals of the states (without the axial coordinates
     when they are algebraic)."""
     beam, spec = request.beam, request.spec
-    na, nv, nw = request.counts
-    na = na if axial_states else 0
+    na, nv, nw = (request.counts[0] if axial_states else 0), *request.counts[1:]
     bending = [1.875104068711961, 4.694091132974175, 7.854757438237613]
     omega_1 = bending[0] ** 2 * np.sqrt(beam.EI / (beam.rhoA * beam.L**4))
     axial_static = beam.rhoA * omega_1**2 * beam.L**3 / (3 * beam.EA)
@@ -632,8 +623,7 @@ def _state_variables(request: Request, axial_states: bool = True) -> list[Variab
                     nominal=nominal * frequency,
                 )
             )
-    twist_positions, twist_rates = twist_states(beam, request.modes.torsion)
-    return positions + twist_positions + rates + twist_rates
+    return with_twist_states(beam, request.modes.torsion, positions, rates)
 
 
 INPUTS = {
@@ -768,10 +758,7 @@ def to_model(
             ("a body at the tip", beam.tip),
             ("Kelvin-Voigt damping", beam.damping),
             ("mounted on a bus", hub.mount),
-            (
-                f"torsion with {request.modes.torsion} twist functions",
-                request.modes.torsion or None,
-            ),
+            ("torsion", request.modes.torsion or None),
         )
         if present is not None
     ]

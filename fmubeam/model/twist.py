@@ -33,10 +33,21 @@ from fmubeam.model.kinematics import polynomial_shape
 from fmubeam.model.points import PointKinematics
 from fmubeam.model.pointwise import INPLANE, OUTOFPLANE
 
+RIGID = {"GJ": None, "rhoIp": None, "torsion": 0}  # the fields of a torsionally rigid request
+
+
+def without_rigid_torsion(fields: dict) -> dict:
+    """A beam's or modes' ``asdict`` without the torsion entries at their rigid values, so
+    a request without torsion reads as it did before torsion existed."""
+    return {k: v for k, v in fields.items() if k not in RIGID or v != RIGID[k]}
+
 
 def check_torsion(treatment, modes, beam, free: bool) -> None:
-    """Torsion exists in ``exact`` (``treatment.kinematics``) with both bending planes, a
-    beam with GJ and rhoIp, a prescribed hub motion and the axial coordinates as states."""
+    """Torsion (``modes.torsion`` > 0) exists in ``exact`` (``treatment.kinematics``) with
+    both bending planes, a beam with GJ and rhoIp, a prescribed hub motion and the axial
+    coordinates as states."""
+    if not modes.torsion:
+        return
     problems = []
     if treatment.kinematics != "exact":
         problems.append("a formulation other than exact")
@@ -52,17 +63,19 @@ def check_torsion(treatment, modes, beam, free: bool) -> None:
         raise ValueError(f"torsion = {modes.torsion} cannot be had with " + "; ".join(problems))
 
 
-def twist_states(beam, count: int) -> tuple[list[Variable], list[Variable]]:
-    """The twist coordinates' state variables and their rates, with nominals from a
-    0.01 rad twist and the shaft frequencies (2i − 1)(π/2)√(GJ/ρI_p)/L."""
-    positions, rates = [], []
+def with_twist_states(
+    beam, count: int, positions: list[Variable], rates: list[Variable]
+) -> list[Variable]:
+    """The states: ``positions``, the ``count`` twist coordinates, ``rates``, their rates;
+    nominals from a 0.01 rad twist and the shaft frequencies (2i − 1)(π/2)√(GJ/ρI_p)/L."""
+    positions, rates = list(positions), list(rates)
     for i in range(count):
         frequency = (2 * i + 1) * np.pi / 2 * np.sqrt(beam.GJ / beam.rhoIp) / beam.L
         name, nominal = f"q.phi[{i + 1}]", 0.01 / (i + 1)
         positions.append(Variable(name, 0.0, "rad", f"twist coordinate {i + 1}", nominal=nominal))
         rates.append(Variable("d" + name, 0.0, "rad/s", f"rate of twist coordinate {i + 1}",
                               nominal=nominal * frequency))  # fmt: skip
-    return positions, rates
+    return positions + rates
 
 
 @dataclass(frozen=True)
