@@ -19,6 +19,9 @@ from fmubeam.model.hub import HubMotion
 from fmubeam.model.linear import equilibrium, linearize, operating_point
 from fmubeam.model.modes import Modes
 from fmubeam.model.tip import TipBody
+from fmubeam.runtime.oracle import simulate_model
+from fmubeam.studies.reference.rod import Rod
+from fmubeam.studies.reference.rod_run import converged_rod, hub_rates
 from fmubeam.studies.scenes import parse_scene
 
 KANE = preset("kane1987")
@@ -105,3 +108,29 @@ def test_scenes_say_whether_torsion_is_rigid(caplog) -> None:
     }
     scene = parse_scene(twisting, source="twisting.toml")
     assert (scene.beam.GJ, scene.beam.rhoIp, scene.modes.torsion) == (GJ, RHO_IP, 3)
+
+
+@pytest.mark.slow
+def test_spin_up_with_a_panel_off_the_axis_against_the_converged_rod() -> None:
+    """Kane's spin-up (0–15 s) with a 5 kg panel 0.5 m above the axis, a closed tube
+    (GJ = EI/1.3): the converged 3D rod (4, 8, 16 elements; its estimated error 5.4e-6 m
+    in v, 1e-8 rad in twist) against exact with 6 + 6 bending, 3 axial and 4 twist
+    functions, within the targets 1e-5 m and 1e-4 rad (measured 1.8e-6 m in v, 1.1e-8 rad;
+    the torsionally rigid unit was 1.5e-3 m off in v)."""
+    panel = TipBody(mass=5.0, offset=(0.0, 0.0, 0.5), inertia=(1.0, 0.5, 0.5))
+    beam = TWISTING.with_values(tip=panel)
+    hub = HubMotion(Omega_s=4.0)
+    truth = converged_rod(
+        Rod(beam, GJ=GJ, rhoIp=RHO_IP),
+        hub_rates(hub),
+        levels=((4, 0.02), (8, 0.01), (16, 0.005)),
+        t_end=15.0,
+        output_interval=0.05,
+    )
+    model = build_model("exact", beam, hub, Modes(inplane=6, outofplane=6, axial=3, torsion=4))
+    result = simulate_model(model, stop_time=15.0, output_interval=0.05, rtol=1e-10, atol=1e-10)
+    assert np.max(np.abs(truth.tip_twist)) > 5e-3
+    for name in ("u", "v", "w"):
+        error = np.max(np.abs(result[f"tip.{name}"] - getattr(truth, f"tip_{name}")))
+        assert error < 1e-5, name
+    assert np.max(np.abs(result["tip.twist"] - truth.tip_twist)) < 1e-4
