@@ -9,8 +9,9 @@ torsionally rigid limit). Each is :func:`fmubeam.studies.reference.rod_run.conve
 over 0–15 s at (4, 0.02 s), (8, 0.01 s), (16, 0.005 s) with its estimated errors; the
 table (written to benchmarks/results/rod_panel.md) gives the peaks, the estimated
 errors and how far torsion moves the tip from the torsionally stiff boom, and a second
-table the units' max |error| of tip v and w against each (``exact`` 6 + 6, ``kane``
-4 + 4; neither has torsion) with their run times (CasADi IDAS at 1e-10).
+table the units' max |error| of tip v and w against each (``exact`` 6 + 6 and ``kane``
+4 + 4 without torsion, ``exact`` 6 + 6 with 4 twist functions, which also gives its
+tip.twist error) with their run times (CasADi IDAS at 1e-10).
 
     python benchmarks/rod_panel.py
 """
@@ -88,20 +89,25 @@ def main() -> None:
         )
     lines += [
         "",
-        "Units without torsion against each case: max |error| of tip v / w (m) over "
-        f"0–{T_END:g} s, and the wall time of the model's CasADi run (IDAS, rtol 1e-10; "
-        "not a compiled unit).",
+        "Units against each case: max |error| of tip v / w (m) (and tip twist, rad, with "
+        f"torsion) over 0–{T_END:g} s, and the wall time of the model's CasADi run (IDAS, "
+        "rtol 1e-10; not a compiled unit).",
         "",
         "| unit | " + " | ".join(runs) + " |",
         "|---|" + "---:|" * len(runs),
     ]
-    for key, modes in (("exact", Modes(6, 6, 3)), ("kane", Modes(4, 4, 2))):
+    units = (("exact", Modes(6, 6, 3)), ("kane", Modes(4, 4, 2)), ("exact", Modes(6, 6, 3, 4)))
+    for key, modes in units:
         cells = []
         for name, run in runs.items():
-            beam = cases()[name].beam
-            model = build_model(
-                key, beam, HubMotion(Omega_s=4.0), modes, outputs=["tip.v", "tip.w"]
-            )
+            rod = cases()[name]
+            beam, outputs = rod.beam, ["tip.v", "tip.w"]
+            if modes.torsion:
+                beam, outputs = (
+                    beam.with_values(GJ=rod.GJ, rhoIp=rod.rhoIp),
+                    [*outputs, "tip.twist"],
+                )
+            model = build_model(key, beam, HubMotion(Omega_s=4.0), modes, outputs=outputs)
             started = time.perf_counter()
             result = simulate_model(
                 model, stop_time=T_END, output_interval=0.05, rtol=1e-10, atol=1e-10
@@ -109,9 +115,13 @@ def main() -> None:
             seconds = time.perf_counter() - started
             dv = np.max(np.abs(result["tip.v"] - run.tip_v))
             dw = np.max(np.abs(result["tip.w"] - run.tip_w))
-            cells.append(f"{dv:.1e} / {dw:.1e} ({seconds:.1f} s)")
+            twist = ""
+            if modes.torsion:
+                twist = f" / {np.max(np.abs(result['tip.twist'] - run.tip_twist)):.1e} rad"
+            cells.append(f"{dv:.1e} / {dw:.1e}{twist} ({seconds:.1f} s)")
             print(key, name, cells[-1], flush=True)
         label = f"{key} {modes.inplane} + {modes.outofplane}"
+        label += f" + {modes.torsion} twist" if modes.torsion else ""
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     RESULTS.write_text(text, encoding="utf-8")
