@@ -72,9 +72,31 @@ Rz(ψ)Ry(−θ)Rx(χ) with χ = −∫₀ᴸ ψ' sin θ dX (by the quadrature of
 of a panel off the axis accelerated across it, then reaches the bending: on Kane's
 spin-up with a 5 kg panel 0.5 m above the axis, 6 + 6 functions put ``tip.w`` within
 5.6e-6 m of the 3D reference rod with GJ = 1000 EI over 0–15 s, 2.2e-3 m without χ
-(``tests/test_appendage.py``). Torsion itself (GJ, ρI_p) is not modelled, and the
-bending energy keeps the twist-free frame's curvatures (χ along the axis would turn them
-where EI_y ≠ EI_z). The body's kinetic energy and the potential of the origin's
+(``tests/test_appendage.py``). Without torsion the bending energy keeps the twist-free
+frame's curvatures (χ along the axis would turn them where EI_y ≠ EI_z).
+
+Torsion, opt-in (``Modes.torsion`` = N twist functions, a beam with ``GJ`` and ``rhoIp``,
+both bending planes; :mod:`fmubeam.model.twist`): a twist field φ = Σ φᵢ(ξ) q_φᵢ with
+φᵢ = sin((2i − 1)πξ/2), the last replaced by ξ when a body is at the tip (the twist under
+a tip torque: the shaft modes have no slope at the tip and converge like 1/n there). The
+material frame is Rz(ψ)Ry(−θ)Rx(χ + φ) with χ(X) = −∫₀ˣ ψ' sin θ (running integral at the
+points); its curvatures are exactly κ₁ = φ', κ₂ = −θ' cos β + ψ' cos θ sin β,
+κ₃ = θ' sin β + ψ' cos θ cos β (β = χ + φ), and U = ½∫(EA ε² + GJ κ₁² + EI_y κ₂² + EI_z κ₃²)
+with unequal EI_y = ``EI_w``, EI_z = ``EI``. The section's rotary inertia about the
+tangent adds ½∫ρI_p ω₁² with ω₁ = Ω·t + ψ̇ sin θ + χ̇ + φ̇, the tip body sits on the material
+tip section (its sixth tip coordinate is χ(L) + φ(L), so its offset and inertia couple
+bending and twist exactly) and ``tip.twist`` = χ(L) + φ(L). Exact: kinematics, strain
+measures, the torsional inertia, the body. Not exact or not modelled: the Gauss rule and
+the bases (discretisation), the bending rotary inertia (as in every Euler–Bernoulli
+formulation here), damping of the twist (η acts on the twist-free frame's bending
+curvatures), torsion with a free hub or condensed stretch (refused). Measured: the shaft
+with a tip inertia, (ωL/c) tan(ωL/c) = ρI_p L / I_tip, within 1e-11 with 4 twist functions
+(2.6 % with the four shaft modes alone); the static tip twist under an offset body's torque
+T L / GJ to 1e-7; Kane's spin-up with a 5 kg panel 0.5 m above the axis, GJ = EI/1.3,
+against the converged 3D rod (estimated error 5.4e-6 m in v): with 6 + 6 bending and 2 or
+4 twist functions tip.v 1.8e-6 m, tip.w 5.9e-8 m, tip.u 1.7e-7 m, tip.twist 1.1e-8 rad
+(peak 9.5e-3 rad); with 4 + 4 and 4 twist functions 4.9e-5 m in v, 4.8e-7 rad
+(``tests/test_torsion.py``, ``benchmarks/rod_panel.py``). The body's kinetic energy and the potential of the origin's
 acceleration on it are untruncated (``body_kinetic_order`` is None), and its Lagrange
 equations, derived by CasADi in the tip's coordinates (P, ψ, θ, χ), reach q through their
 Jacobian (:func:`fmubeam.model.tip.body_equations`). With a body of
