@@ -8,14 +8,14 @@ tip section's axes are the columns of
 
     C(ψ, θ) = Rz(ψ) · Ry(−θ),    C e_x = (cos θ cos ψ, cos θ sin ψ, sin θ) = the tangent,
 
-the beam torsionally rigid (only ``exact`` has torsion, opt-in: then the third angle
-below is χ + φ with the elastic twist φ, :mod:`fmubeam.model.twist`). The twist-free frame C turns about
-the tangent at the rate ψ' sin θ along a bent axis, a torsionally rigid section does not:
-a formulation whose tip angles hold a third one, χ = −∫ψ' sin θ dX (``exact``), carries
-the body in the section C·Rx(χ), its angular velocity gaining χ̇ about the tangent.
-With the offset e of the body's centre of mass in the section axes (e₁ along the beam,
-e₂ across it in the plane of spin, e₃ out of it) and its principal moments of inertia
-J₁, J₂, J₃ about those axes:
+the beam torsionally rigid (only ``exact`` has torsion, opt-in: then the third angle below
+is χ + φ with the elastic twist φ, :mod:`fmubeam.model.twist`). The twist-free frame C
+turns about the tangent at the rate ψ' sin θ along a bent axis, a torsionally rigid section
+does not: a formulation whose tip angles hold a third one, χ = −∫ψ' sin θ dX (``exact``),
+carries the body in the section C·Rx(χ), its angular velocity gaining χ̇ about the tangent.
+With the offset e of the body's centre of mass in the section axes (e₁ along the beam, e₂
+across it in the plane of spin, e₃ out of it) and its principal moments of inertia J₁, J₂,
+J₃ about those axes:
 
     p_c = P + C e,    T_body = ½ m |ṗ_c + ω × p_c|² + ½ Ωᵀ diag(J) Ω,
     Ω = Cᵀ (ω + ψ̇ e_z + θ̇ (sin ψ, −cos ψ, 0)),

@@ -65,15 +65,28 @@ times the cost of one right-hand side.
 A body at the tip, Kelvin–Voigt damping and a mount on a bus are carried by the mass points
 as well. The body sits at the exact tip position (the running integral at ξ = 1) with the
 exact tip angles ψ(L), θ(L) of the section-angle fields, in the section of the torsionally
-rigid beam: the twist-free frame Rz(ψ)Ry(−θ) of the tangent turns about it at the rate
-ψ' sin θ along the bent axis, the section does not, so the body's axes are
-Rz(ψ)Ry(−θ)Rx(χ) with χ = −∫₀ᴸ ψ' sin θ dX (by the quadrature of the points;
-:func:`fmubeam.model.pointwise._rigid_twist`). A moment about the tangent, such as that
-of a panel off the axis accelerated across it, then reaches the bending: on Kane's
-spin-up with a 5 kg panel 0.5 m above the axis, 6 + 6 functions put ``tip.w`` within
-5.6e-6 m of the 3D reference rod with GJ = 1000 EI over 0–15 s, 2.2e-3 m without χ
+rigid beam: the twist-free frame Rz(ψ)Ry(−θ) of the tangent turns about it at the rate ψ'
+sin θ along the bent axis, the section does not, so the body's axes are Rz(ψ)Ry(−θ)Rx(χ)
+with χ = −∫₀ᴸ ψ' sin θ dX (by the quadrature of the points;
+:func:`fmubeam.model.pointwise._rigid_twist`). A moment about the tangent, such as that of
+a panel off the axis accelerated across it, then reaches the bending: on Kane's spin-up
+with a 5 kg panel 0.5 m above the axis, 6 + 6 functions put ``tip.w`` within 5.6e-6 m of
+the 3D reference rod with GJ = 1000 EI over 0–15 s, 2.2e-3 m without χ
 (``tests/test_appendage.py``). Without torsion the bending energy keeps the twist-free
-frame's curvatures (χ along the axis would turn them where EI_y ≠ EI_z).
+frame's curvatures (χ along the axis would turn them where EI_y ≠ EI_z). The body's kinetic
+energy and the potential of the origin's acceleration on it are untruncated
+(``body_kinetic_order`` is None), and its Lagrange equations, derived by CasADi in the
+tip's coordinates (P, ψ, θ, χ), reach q through their Jacobian
+(:func:`fmubeam.model.tip.body_equations`). With a body of some mass or inertia the last
+four bending functions (of four or more) are the static deflections under a tip force, a
+tip moment and the two distributed loads, and the strain functions are the slopes of
+sin(iπξ/2), some non-zero at the tip, where the body's tension acts: with six functions the
+first frequency of Kane's beam carrying half its own mass at the tip is within 8.1e-12 of
+the frequency equation (``tests/test_appendage.py``; six clamped-free modes in ``kane``:
+4.3e-5). The damping acts on the rates of the curvatures of the bending energy, D = ½∫(EI_z
+(d/dt(cos θ ψ'))² + EI_y θ̇'²) dX, with the force −η ∂D/∂q̇, so that at rest every bending
+mode decays at ζω = ηω²/2 as in the modal formulations. A mount changes only the motion of
+the root the mass points see and the axes of the loads (:mod:`fmubeam.model.mount`).
 
 Torsion, opt-in (``Modes.torsion`` = N twist functions, a beam with ``GJ`` and ``rhoIp``,
 both bending planes; :mod:`fmubeam.model.twist`): a twist field φ = Σ φᵢ(ξ) q_φᵢ with
@@ -96,20 +109,7 @@ T L / GJ to 1e-7; Kane's spin-up with a 5 kg panel 0.5 m above the axis, GJ = EI
 against the converged 3D rod (estimated error 5.4e-6 m in v): with 6 + 6 bending and 2 or
 4 twist functions tip.v 1.8e-6 m, tip.w 5.9e-8 m, tip.u 1.7e-7 m, tip.twist 1.1e-8 rad
 (peak 9.5e-3 rad); with 4 + 4 and 4 twist functions 4.9e-5 m in v, 4.8e-7 rad
-(``tests/test_torsion.py``, ``benchmarks/rod_panel.py``). The body's kinetic energy and the potential of the origin's
-acceleration on it are untruncated (``body_kinetic_order`` is None), and its Lagrange
-equations, derived by CasADi in the tip's coordinates (P, ψ, θ, χ), reach q through their
-Jacobian (:func:`fmubeam.model.tip.body_equations`). With a body of
-some mass or inertia the last four bending functions (of four or more) are the static
-deflections under a tip force, a tip moment and the two distributed loads, and the strain
-functions are the slopes of sin(iπξ/2), some non-zero at the tip, where the body's tension
-acts: with six functions the first frequency of Kane's beam carrying half its own mass at
-the tip is within 8.1e-12 of the frequency equation (``tests/test_appendage.py``; six
-clamped-free modes in ``kane``: 4.3e-5). The damping acts on the rates of the curvatures of
-the bending energy, D = ½∫(EI_z (d/dt(cos θ ψ'))² + EI_y θ̇'²) dX, with the force −η ∂D/∂q̇,
-so that at rest every bending mode decays at ζω = ηω²/2 as in the modal formulations. A
-mount changes only the motion of the root the mass points see and the axes of the loads
-(:mod:`fmubeam.model.mount`).
+(``tests/test_torsion.py``, ``benchmarks/rod_panel.py``).
 """
 
 from .base import Formulation, register
