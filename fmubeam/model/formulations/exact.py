@@ -108,8 +108,13 @@ with a tip inertia, (ωL/c) tan(ωL/c) = ρI_p L / I_tip, within 1e-11 with 4 tw
 T L / GJ to 1e-7; Kane's spin-up with a 5 kg panel 0.5 m above the axis, GJ = EI/1.3,
 against the converged 3D rod (estimated error 5.4e-6 m in v): with 6 + 6 bending and 2 or
 4 twist functions tip.v 1.8e-6 m, tip.w 5.9e-8 m, tip.u 1.7e-7 m, tip.twist 1.1e-8 rad
-(peak 9.5e-3 rad); with 4 + 4 and 4 twist functions 4.9e-5 m in v, 4.8e-7 rad
-(``tests/test_torsion.py``, ``benchmarks/rod_panel.py``).
+(peak 9.5e-3 rad); with 4 + 4 and 4 twist functions 4.9e-5 m in v, 4.8e-7 rad; the open
+section GJ = EI/10 with 6 + 6 + 4: 1.8e-6 m, 5.8e-8 m, 6.1e-8 rad (``tests/test_torsion.py``,
+``benchmarks/rod_panel.py``). With unequal stiffnesses the twist converges slowly: for
+GJ = EI/10 and EI_y = 10 EI_z (peak twist 0.092 rad) 6 + 6 with 4 twist functions leave
+8.4e-5 m in v, 1.4e-4 m in w and 1.5e-5 rad, 8 + 8 with 4 the same, 6 + 6 with 8 twist
+functions 4.9e-6 m, 1.0e-5 m and 1.0e-6 rad: the torque that (EI_y − EI_z) κ₂κ₃ spreads
+along the span needs more twist functions than the shaft modes and ξ give with four.
 """
 
 from .base import Formulation, register
