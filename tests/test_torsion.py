@@ -111,23 +111,29 @@ def test_scenes_say_whether_torsion_is_rigid(caplog) -> None:
 
 
 @pytest.mark.slow
-def test_spin_up_with_a_panel_off_the_axis_against_the_converged_rod() -> None:
+@pytest.mark.parametrize("stiffnesses", [(GJ, KANE.EI), (KANE.EI / 10, 10 * KANE.EI)])
+def test_spin_up_with_a_panel_off_the_axis_against_the_converged_rod(stiffnesses) -> None:
     """Kane's spin-up (0–15 s) with a 5 kg panel 0.5 m above the axis, a closed tube
-    (GJ = EI/1.3): the converged 3D rod (4, 8, 16 elements; its estimated error 5.4e-6 m
-    in v, 1e-8 rad in twist) against exact with 6 + 6 bending, 3 axial and 4 twist
-    functions, within the targets 1e-5 m and 1e-4 rad (measured 1.8e-6 m in v, 1.1e-8 rad;
-    the torsionally rigid unit was 1.5e-3 m off in v)."""
+    (GJ = EI/1.3) and an open section with unequal bending stiffnesses (GJ = EI/10,
+    EI_y = 10 EI_z): the converged 3D rod (4, 8, 16 elements; its estimated error 5.5e-6 m
+    in v, 3e-7 rad in twist) against exact with 6 + 6 bending, 3 axial and 4 twist
+    functions, within the targets 1e-5 m and 1e-4 rad (measured: 1.8e-6 m in v and
+    1.1e-8 rad; 1.3e-6 m in w and 1.2e-7 rad; the torsionally rigid unit was 1.5e-3 m and
+    1.9e-2 m off)."""
+    torsional, out_of_plane = stiffnesses
     panel = TipBody(mass=5.0, offset=(0.0, 0.0, 0.5), inertia=(1.0, 0.5, 0.5))
-    beam = TWISTING.with_values(tip=panel)
+    beam = KANE.with_values(tip=panel, EI_w=out_of_plane)
     hub = HubMotion(Omega_s=4.0)
     truth = converged_rod(
-        Rod(beam, GJ=GJ, rhoIp=RHO_IP),
+        Rod(beam, GJ=torsional, rhoIp=RHO_IP),
         hub_rates(hub),
         levels=((4, 0.02), (8, 0.01), (16, 0.005)),
         t_end=15.0,
         output_interval=0.05,
     )
-    model = build_model("exact", beam, hub, Modes(inplane=6, outofplane=6, axial=3, torsion=4))
+    twisting = beam.with_values(GJ=torsional, rhoIp=RHO_IP)
+    modes = Modes(inplane=6, outofplane=6, axial=3, torsion=4)
+    model = build_model("exact", twisting, hub, modes)
     result = simulate_model(model, stop_time=15.0, output_interval=0.05, rtol=1e-10, atol=1e-10)
     assert np.max(np.abs(truth.tip_twist)) > 5e-3
     for name in ("u", "v", "w"):

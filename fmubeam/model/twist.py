@@ -4,11 +4,12 @@ The section's material frame is the twist-free frame of the tangent, C = Rz(ψ)R
 turned about the tangent by β = χ + φ: χ(X) = −∫₀ˣ ψ' sin θ dX undoes the twist-free
 frame's own turn about the tangent (it turns at the rate ψ' sin θ along a bent axis) and
 φ(X) = Σ φᵢ(ξ) q_φᵢ is the elastic twist, φᵢ = sin((2i − 1)πξ/2), the clamped-free shaft
-modes; with a body at the tip the last one is ξ, the static twist under a tip torque (the
-modes alone have no slope at the tip, where the body's torque acts, and converge like
-1/n: 2.6 % on the frequency of Kane's boom with a 2.25 kg·m² panel with four modes against
-1e-11 with three modes and ξ). The material curvatures, per unit undeformed length, are
-exactly (the Darboux vector of C·Rx(β) in its own axes)
+modes; with a body at the tip the last two are ξ − ξ²/2 and ξ, the static twists under a
+uniform and a tip torque (the modes alone have no slope at the tip, where the body's
+torque acts, and converge like 1/n: 2.6 % on the frequency of Kane's boom with a
+2.25 kg·m² panel with four modes against 1e-11 with three modes and ξ; the uniform torque
+is what unequal bending stiffnesses spread along a bent, twisted span). The material
+curvatures, per unit undeformed length, are exactly (the Darboux vector of C·Rx(β) in its own axes)
 
     κ₁ = φ',   κ₂ = −θ' cos β + ψ' cos θ sin β,   κ₃ = θ' sin β + ψ' cos θ cos β,
 
@@ -93,7 +94,9 @@ class TwistField:
 
 
 def twist_field(count: int, xi: np.ndarray, tip_loaded: bool) -> TwistField:
-    """``count`` clamped-free twist functions at ``xi``; ``tip_loaded``: the last is ξ."""
+    """``count`` clamped-free twist functions at ``xi``; ``tip_loaded``: the last two are
+    the static twists under a uniform torque, ξ − ξ²/2, and under a tip torque, ξ (the last
+    alone with one function)."""
     if count < 1:
         raise ValueError(f"a twist field needs at least one function, got {count}")
     k = (2 * np.arange(1, count + 1) - 1) * np.pi / 2
@@ -102,6 +105,8 @@ def twist_field(count: int, xi: np.ndarray, tip_loaded: bool) -> TwistField:
         values, slopes = np.sin(np.outer(x, k)), np.cos(np.outer(x, k)) * k
         if tip_loaded:
             values[:, -1], slopes[:, -1] = x, 1.0
+            if count > 1:
+                values[:, -2], slopes[:, -2] = x - x**2 / 2, 1.0 - x
         return values, slopes
 
     table, slope = shapes(np.asarray(xi, dtype=float))
