@@ -90,8 +90,9 @@ the root the mass points see and the axes of the loads (:mod:`fmubeam.model.moun
 
 Torsion, opt-in (``Modes.torsion`` = N twist functions, a beam with ``GJ`` and ``rhoIp``,
 both bending planes; :mod:`fmubeam.model.twist`): a twist field φ = Σ φᵢ(ξ) q_φᵢ with
-φᵢ = sin((2i − 1)πξ/2), the last replaced by ξ when a body is at the tip (the twist under
-a tip torque: the shaft modes have no slope at the tip and converge like 1/n there). The
+φᵢ = sin((2i − 1)πξ/2), the last two replaced by ξ − ξ²/2 and ξ when a body is at the tip
+(the twists under a uniform and a tip torque: the shaft modes have no slope at the tip and
+converge like 1/n there). The
 material frame is Rz(ψ)Ry(−θ)Rx(χ + φ) with χ(X) = −∫₀ˣ ψ' sin θ (running integral at the
 points); its curvatures are exactly κ₁ = φ', κ₂ = −θ' cos β + ψ' cos θ sin β,
 κ₃ = θ' sin β + ψ' cos θ cos β (β = χ + φ), and U = ½∫(EA ε² + GJ κ₁² + EI_y κ₂² + EI_z κ₃²)
@@ -105,16 +106,13 @@ formulation here), damping of the twist (η acts on the twist-free frame's bendi
 curvatures), torsion with a free hub or condensed stretch (refused). Measured: the shaft
 with a tip inertia, (ωL/c) tan(ωL/c) = ρI_p L / I_tip, within 1e-11 with 4 twist functions
 (2.6 % with the four shaft modes alone); the static tip twist under an offset body's torque
-T L / GJ to 1e-7; Kane's spin-up with a 5 kg panel 0.5 m above the axis, GJ = EI/1.3,
-against the converged 3D rod (estimated error 5.4e-6 m in v): with 6 + 6 bending and 2 or
-4 twist functions tip.v 1.8e-6 m, tip.w 5.9e-8 m, tip.u 1.7e-7 m, tip.twist 1.1e-8 rad
-(peak 9.5e-3 rad); with 4 + 4 and 4 twist functions 4.9e-5 m in v, 4.8e-7 rad; the open
-section GJ = EI/10 with 6 + 6 + 4: 1.8e-6 m, 5.8e-8 m, 6.1e-8 rad (``tests/test_torsion.py``,
-``benchmarks/rod_panel.py``). With unequal stiffnesses the twist converges slowly: for
-GJ = EI/10 and EI_y = 10 EI_z (peak twist 0.092 rad) 6 + 6 with 4 twist functions leave
-8.4e-5 m in v, 1.4e-4 m in w and 1.5e-5 rad, 8 + 8 with 4 the same, 6 + 6 with 8 twist
-functions 4.9e-6 m, 1.0e-5 m and 1.0e-6 rad: the torque that (EI_y − EI_z) κ₂κ₃ spreads
-along the span needs more twist functions than the shaft modes and ξ give with four.
+T L / GJ to 1e-7; Kane's spin-up with a 5 kg panel 0.5 m above the axis against the
+converged 3D rod (estimated error 5.5e-6 m in v), 6 + 6 bending and 4 twist functions:
+for GJ = EI/1.3 tip.v 1.8e-6 m, tip.w 5.9e-8 m, tip.u 1.7e-7 m, tip.twist 1.1e-8 rad (peak
+9.5e-3 rad); for GJ = EI/10 with EI_y = 10 EI_z 1.0e-6 m, 1.3e-6 m, 1.1e-7 m and 1.2e-7 rad
+(peak 0.092 rad), where with the shaft modes and ξ alone w was 1.4e-4 m off (1.0e-5 m with
+8 twist functions): the torque that (EI_y − EI_z) κ₂κ₃ spreads along the span is what
+ξ − ξ²/2 takes (``tests/test_torsion.py``).
 """
 
 from .base import Formulation, register
