@@ -13,7 +13,7 @@ rtol = atol = 1e-8, 20 s, output every 0.01 s, run through FMPy's ``simulate_fmu
 CPU time is the shortest of three runs (``time.process_time``: what other load on the
 machine cannot inflate); the difference is the largest |Δ tip.v| against the prescribed run.
 
-    python benchmarks/input_cost.py        # writes benchmarks/results/input_cost.md
+    python -m benchmarks input_cost # writes benchmarks/results/input_cost.md
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ import time
 
 import fmpy
 import numpy as np
-from common import RESULTS_DIR
 
+from benchmarks.outputs import RESULTS_DIR
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.solver import SolverMethod, SolverSettings
 from fmubeam.model.assembly import build_model

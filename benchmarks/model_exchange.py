@@ -12,7 +12,7 @@ settings) and as Model Exchange (FMPy's CVode, its defaults). The error is the l
 (``load_converged("kane_4")``, estimated errors below 1e-8 m); CPU is ``time.process_time``
 of the ``simulate_fmu`` call, the shorter of two runs.
 
-    python benchmarks/model_exchange.py        # writes benchmarks/results/model_exchange.md
+    python -m benchmarks model_exchange # writes benchmarks/results/model_exchange.md
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ import time
 
 import fmpy
 import numpy as np
-from common import RESULTS_DIR, axial_modes_for
 
+from benchmarks.common import axial_modes_for
+from benchmarks.outputs import RESULTS_DIR
 from fmubeam.fmu import build_fmu
 from fmubeam.model.assembly import build_model
 from fmubeam.model.formulations.base import REGISTRY

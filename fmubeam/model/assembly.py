@@ -69,6 +69,7 @@ from fmubeam.model.pointwise import (
 )
 from fmubeam.model.summary import describe, summarize
 from fmubeam.model.tip import TipBody
+from fmubeam.model.twist import check_torsion, with_twist_states, without_rigid_torsion
 
 logger = logging.getLogger(__name__)
 
@@ -173,6 +174,7 @@ def check_request(
             'mount; allowed: axial_basis "auto", "rod" or "complete" for it, or the '
             "formulation exact"
         )
+    check_torsion(request.treatment, modes, beam, request.free)
     return request
 
 
@@ -184,9 +186,9 @@ def request_text(request: Request) -> str | None:
     return json.dumps(
         {
             "formulation": request.spec.key,
-            "beam": asdict(request.beam),
+            "beam": without_rigid_torsion(asdict(request.beam)),
             "hub": asdict(request.hub),
-            "modes": asdict(request.modes),
+            "modes": without_rigid_torsion(asdict(request.modes)),
             "outputs": request.outputs,
             "name": request.name,
             "fixed": request.fixed,
@@ -225,6 +227,8 @@ def declare_symbols(request: Request) -> tuple[BeamSymbols, _Parameters]:
         parameters.declare(name)
     if nw:
         parameters.declare("beam.EI_w")
+    for name in ("beam.GJ", "beam.rhoIp") if request.modes.torsion else ():
+        parameters.declare(name)
     if spec.has_axial_field:  # every formulation whose equations use EA has one
         parameters.declare("beam.EA")
     parameters.declare("hub.R")
@@ -480,12 +484,13 @@ def mechanics_of(
 
 
 def coordinate_names(request: Request) -> list[str]:
-    """Names of the generalised coordinates: hub angle (free hub), axial, v, w."""
+    """Names of the generalised coordinates: hub angle (free hub), axial, v, w, twist."""
     na, nv, nw = request.counts
     names = ["hub.theta"] if request.free else []
     names += [f"q.{request.spec.axial_coordinate}[{i + 1}]" for i in range(na)]
     names += [f"q.v[{j + 1}]" for j in range(nv)]
     names += [f"q.w[{j + 1}]" for j in range(nw)]
+    names += [f"q.phi[{i + 1}]" for i in range(request.modes.torsion)]
     return names
 
 
@@ -589,8 +594,7 @@ def _state_variables(request: Request, axial_states: bool = True) -> list[Variab
     """Names, units and realistic nominals of the states (without the axial coordinates
     when they are algebraic)."""
     beam, spec = request.beam, request.spec
-    na, nv, nw = request.counts
-    na = na if axial_states else 0
+    na, nv, nw = (request.counts[0] if axial_states else 0), *request.counts[1:]
     bending = [1.875104068711961, 4.694091132974175, 7.854757438237613]
     omega_1 = bending[0] ** 2 * np.sqrt(beam.EI / (beam.rhoA * beam.L**4))
     axial_static = beam.rhoA * omega_1**2 * beam.L**3 / (3 * beam.EA)
@@ -632,7 +636,7 @@ def _state_variables(request: Request, axial_states: bool = True) -> list[Variab
                     nominal=nominal * frequency,
                 )
             )
-    return positions + rates
+    return with_twist_states(beam, request.modes.torsion, positions, rates)
 
 
 def _rigid_spinup_torque(

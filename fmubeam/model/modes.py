@@ -177,7 +177,9 @@ class Modes:
     """How many assumed modes each displacement gets.
 
     ``axial`` is ignored by formulations without an axial coordinate; ``outofplane = 0``
-    gives a planar model (no w, no out-of-plane loads). ``axial_basis`` and
+    gives a planar model (no w, no out-of-plane loads); ``torsion`` twist functions
+    (``exact`` only, with both bending planes and a beam with ``GJ``; 0: torsionally
+    rigid). ``axial_basis`` and
     ``axial_field`` say how the axial field is discretised and whether its coordinates are
     states (registered in :mod:`fmubeam.model.axial`; "auto" picks, per formulation,
     what :func:`fmubeam.model.pointwise.axial_treatment` documents).
@@ -186,13 +188,14 @@ class Modes:
     inplane: int = 4
     outofplane: int = 0
     axial: int = 1
+    torsion: int = 0
     axial_basis: str = "auto"
     axial_field: str = "auto"
 
     def __post_init__(self) -> None:
         axial_basis(self.axial_basis)  # a ValueError naming the allowed ones
         axial_field(self.axial_field)
-        for key in ("inplane", "outofplane", "axial"):
+        for key in ("inplane", "outofplane", "axial", "torsion"):
             value = getattr(self, key)
             if not isinstance(value, int) or isinstance(value, bool):
                 raise ValueError(f"number of {key} modes must be an integer, got {value!r}")

@@ -55,7 +55,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import casadi as ca
 import numpy as np
@@ -66,6 +66,9 @@ from fmubeam.model.kinematics import polynomial_shape
 from fmubeam.model.modes import axial_shapes, bending_shapes, corrected_bending_shapes
 from fmubeam.model.points import PointField, PointKinematics, point_rule
 from fmubeam.model.tip import TipSymbols, body_equations, body_kinetics
+
+if TYPE_CHECKING:
+    from fmubeam.model.twist import TwistTerms
 
 KINEMATICS = ("exact", "moderate", "green")
 MIN_POINTS = 8
@@ -331,17 +334,58 @@ def _tip(kin: PointKinematics, q: list, L, R) -> list:
 
 def _tip_angles(kin: PointKinematics, q: list, L):
     """(ψ, θ) at the free end from the fields :class:`PointKinematics` names for them (an
-    angle the model does not have is an exact zero), SX or MX."""
+    angle the model does not have is an exact zero), and χ when the model has both, SX or
+    MX (:func:`_rigid_twist`)."""
     assert kin.tip_angles is not None
-    return ca.vertcat(
-        *[0 if f is None else _field_values(f, q, L, at_tip=True) for f in kin.tip_angles]
+    angles = [0 if f is None else _field_values(f, q, L, at_tip=True) for f in kin.tip_angles]
+    twist = _rigid_twist(kin, q, q, L)
+    return ca.vertcat(*angles, *([] if twist is None else [twist.angle]))
+
+
+@dataclass
+class _Twist:
+    """χ(L) = −∫ψ' sin θ dX, its rate, its row of ∂χ/∂q, (d/dt ∂χ/∂q) q̇ and, if q̈ was
+    given, χ̈."""
+
+    angle: object
+    rate: object
+    jacobian: object
+    load: object
+    acceleration: object
+
+
+def _rigid_twist(kin: PointKinematics, q: list, qd: list, L, qdd: list | None = None):
+    """The turn χ of the torsionally rigid section about the tangent at the tip, from the
+    twist-free frame Rz(ψ)Ry(−θ) of the tangent: that frame turns about the tangent at
+    the rate ψ' sin θ along the axis, a section that cannot twist (κ₁ = 0) does not, so
+    χ = −∫₀ᴸ ψ' sin θ dX. None when the model lacks ψ or θ (then χ = 0)."""
+    if kin.tip_angles is None or None in kin.tip_angles:
+        return None
+    fields = {(f.group, f.power): f for f in kin.strain}
+    curvature, angle = fields[(INPLANE, -2)], fields[(OUTOFPLANE, -1)]
+    weights = -L * ca.DM(kin.rule.w)
+    kappa, theta = _field_values(curvature, q, L), _field_values(angle, q, L)
+    kappa_rate, theta_rate = _field_values(curvature, qd, L), _field_values(angle, qd, L)
+    sin, cos = ca.sin(theta), ca.cos(theta)
+    rate = ca.dot(weights, kappa_rate * sin + kappa * cos * theta_rate)
+    load = ca.dot(weights, 2 * kappa_rate * cos * theta_rate - kappa * sin * theta_rate**2)
+    cls = ca.MX if isinstance(L, ca.MX) else ca.SX
+    jacobian = ca.horzcat(
+        cls(1, kin.counts[AXIAL]),
+        ca.mtimes((weights * sin).T, L**curvature.power * ca.DM(curvature.table)),
+        ca.mtimes((weights * kappa * cos).T, L**angle.power * ca.DM(angle.table)),
     )
+    acceleration = None
+    if qdd is not None:
+        kappa_acc, theta_acc = _field_values(curvature, qdd, L), _field_values(angle, qdd, L)
+        acceleration = ca.dot(weights, kappa_acc * sin + kappa * cos * theta_acc) + load
+    return _Twist(ca.dot(weights, kappa * sin), rate, jacobian, load, acceleration)
 
 
 @dataclass
 class _TipMotion:
-    """The free end's coordinates y = (P, ψ, θ) (5, MX), ẏ, ∂y/∂q (5 × n), (d/dt ∂y/∂q) q̇
-    and, if q̈ was given, ÿ."""
+    """The free end's coordinates y = (P, ψ, θ) (5, MX), or (P, ψ, θ, χ) (6) when the model
+    has both angles, ẏ, ∂y/∂q, (d/dt ∂y/∂q) q̇ and, if q̈ was given, ÿ."""
 
     y: ca.MX
     rate: ca.MX
@@ -349,9 +393,13 @@ class _TipMotion:
     load: ca.MX
     acceleration: ca.MX | None
 
+    @property
+    def angles(self) -> int:
+        return self.y.numel() - 3
+
 
 def _tip_motion(kin: PointKinematics, q: list, qd: list, L, R, qdd: list | None = None):
-    """:class:`_TipMotion` of the free end (the angles are linear in q)."""
+    """:class:`_TipMotion` of the free end (ψ and θ are linear in q, χ is not)."""
     groups = (AXIAL, INPLANE, OUTOFPLANE)
     tip = _axis(kin, q, qd, L, R, groups, qdd, at_tip=True)
     assert kin.tip_angles is not None
@@ -362,16 +410,50 @@ def _tip_motion(kin: PointKinematics, q: list, qd: list, L, R, qdd: list | None 
         ])
         for f in kin.tip_angles
     ]  # fmt: skip
-    load = ca.vertcat(*tip.loads, 0, 0)
+    angles = [0 if f is None else _field_values(f, q, L, at_tip=True) for f in kin.tip_angles]
+    angle_rates = [0 if f is None else _field_values(f, qd, L, at_tip=True) for f in kin.tip_angles]
+    loads = [*tip.loads, 0, 0]
     acceleration = None
     if qdd is not None:
-        accelerations = [tip.accelerations[k] + tip.loads[k] for k in range(3)]
-        acceleration = ca.vertcat(*accelerations, _tip_angles(kin, qdd, L))
+        angle_accelerations = [
+            0 if f is None else _field_values(f, qdd, L, at_tip=True) for f in kin.tip_angles
+        ]
+        acceleration = [*[tip.accelerations[k] + tip.loads[k] for k in range(3)]]
+        acceleration += angle_accelerations
+    twist = _rigid_twist(kin, q, qd, L, qdd)
+    if twist is not None:
+        angles.append(twist.angle)
+        angle_rates.append(twist.rate)
+        rows.append(twist.jacobian)
+        loads.append(twist.load)
+        if acceleration is not None:
+            acceleration.append(twist.acceleration)
     return _TipMotion(
-        ca.vertcat(*tip.positions, _tip_angles(kin, q, L)),
-        ca.vertcat(*tip.velocities, _tip_angles(kin, qd, L)),
+        ca.vertcat(*tip.positions, *angles),
+        ca.vertcat(*tip.velocities, *angle_rates),
         ca.vertcat(*tip.jacobians, *rows),
-        load,
+        ca.vertcat(*loads),
+        None if acceleration is None else ca.vertcat(*acceleration),
+    )
+
+
+def _twisted(tip: _TipMotion, twist: TwistTerms | None) -> _TipMotion:
+    """The tip motion with the elastic twist φ(L) added to the section's turn χ (the
+    twist coordinates' columns appended to ∂y/∂q); ``tip`` itself without torsion."""
+    if twist is None:
+        return tip
+    row, nt = ca.DM(twist.tip[None, :]), twist.tip.size
+    jacobian = ca.vertcat(
+        ca.horzcat(tip.jacobian[:5, :], ca.MX(5, nt)), ca.horzcat(tip.jacobian[5, :], row)
+    )
+    acceleration = tip.acceleration
+    if acceleration is not None:
+        acceleration = ca.vertcat(acceleration[:5], acceleration[5] + ca.mtimes(row, twist.qdd))
+    return _TipMotion(
+        ca.vertcat(tip.y[:5], tip.y[5] + ca.mtimes(row, twist.q)),
+        ca.vertcat(tip.rate[:5], tip.rate[5] + ca.mtimes(row, twist.qd)),
+        jacobian,
+        tip.load,
         acceleration,
     )
 
@@ -467,6 +549,7 @@ def point_mechanics(
     free_hub: ca.MX | None = None,
     body: TipSymbols | None = None,
     eta: ca.MX | None = None,
+    twist: TwistTerms | None = None,
 ) -> tuple[ca.MX, ca.MX]:
     """Lagrange's equations M Q̈ = f of the mass points, as MX.
 
@@ -480,7 +563,9 @@ def point_mechanics(
     ``body``: a rigid body at the tip (its parameters as MX), whose equations in the tip's
     coordinates (:func:`fmubeam.model.tip.body_equations`) reach Q through the Jacobian of
     y = (P, ψ, θ); ``eta``: Kelvin–Voigt damping, the force −η ∂D/∂q̇ of the dissipation
-    D = ½ Σₙ L wₙ (EI κ̇² + EI_w κ̇_w²) of the curvatures of U.
+    D = ½ Σₙ L wₙ (EI κ̇² + EI_w κ̇_w²) of the curvatures of U; ``twist``: torsion's terms
+    (:mod:`fmubeam.model.twist`; q then ends with the twist coordinates, the body sits on
+    the section turned by χ + φ).
     """
     counts = np.cumsum([0, *kin.counts])
     groups = [q[counts[g] : counts[g + 1]] for g in range(3)]
@@ -494,7 +579,7 @@ def point_mechanics(
     loads = [
         axis.loads[k] + 2 * coriolis[k] + centripetal[k] + euler[k] + accel[k] for k in range(3)
     ]
-    n = q.numel()
+    n = int(counts[-1])
     mass = ca.MX(n, n)
     _, gradient = _strain_energy(kin, groups, L, stiffness)
     force = -gradient
@@ -513,18 +598,23 @@ def point_mechanics(
         hub_force = -ca.dot(masses, arm[0] * loads[0] + arm[1] * loads[1])
         mass = ca.vertcat(ca.horzcat(hub_mass, coupling.T), ca.horzcat(coupling, mass))
         force = ca.vertcat(hub_force, force)
+    if twist is not None:
+        nt = twist.tip.size
+        mass = ca.diagcat(mass, ca.MX(nt, nt)) + twist.mass
+        force = ca.vertcat(force, ca.MX(nt, 1)) + twist.force
+        n += nt
     if body is None:
         return mass, force
-    tip = _tip_motion(kin, groups, rates, L, R)
-    body_mass, b = body_equations()(
+    tip = _twisted(_tip_motion(kin, groups, rates, L, R), twist)
+    body_mass, b = body_equations(tip.angles)(
         tip.y, tip.rate, ca.vertcat(*omega), ca.vertcat(*accel), body.mass, body.offset,
         body.inertia,
     )  # fmt: skip
     if free_hub is None:  # ṙ = (ÿ, α) = Z q̈ + (h, α)
         Z, offset = ca.vertcat(tip.jacobian, ca.MX(3, n)), ca.vertcat(tip.load, *alpha)
     else:  # ṙ = (ÿ, 0, 0, θ̈) = Z Q̈ + (h, 0)
-        spin = ca.MX(8, 1)
-        spin[7] = 1
+        spin = ca.MX(tip.y.numel() + 3, 1)
+        spin[tip.y.numel() + 2] = 1
         Z = ca.horzcat(spin, ca.vertcat(tip.jacobian, ca.MX(3, n)))
         offset = ca.vertcat(tip.load, ca.MX(3, 1))
     return mass + ca.mtimes(Z.T, ca.mtimes(body_mass, Z)), force - ca.mtimes(
@@ -543,13 +633,15 @@ def point_outputs(
     alpha: list,
     accel: list,
     body: TipSymbols | None = None,
+    twist: tuple[TwistTerms, list] | None = None,
 ) -> dict[str, list | ca.MX]:
     """What the outputs are made of, as MX: the tip position, T and U of the beam, its
     angular momentum H = Σ m p × (ṗ + ω × p) and the force Σ m a and moment Σ m p × a
     of the points' inertial accelerations a (the load the beam needs, about the origin),
     its mass, first moment Σ m p and linear momentum Σ m (ṗ + ω × p) (3-vectors); with a
     ``body`` at the tip its shares of all but the tip and U added
-    (:func:`fmubeam.model.tip.body_kinetics`)."""
+    (:func:`fmubeam.model.tip.body_kinetics`); ``twist``: torsion's terms and its (T, ΔU,
+    h, ḣ) (:func:`fmubeam.model.twist.twist_terms`), added, and the tip twist χ + φ."""
     counts = np.cumsum([0, *kin.counts])
     groups = [q[counts[g] : counts[g + 1]] for g in range(3)]
     rates = [qd[counts[g] : counts[g + 1]] for g in range(3)]
@@ -584,16 +676,25 @@ def point_outputs(
         "moment": total(moment),
     }
     mass = ca.sum1(masses)
+    terms, turn = None, None
+    if twist is not None:
+        terms, (rotary, added, h, h_rate) = twist
+        made["kinetic"] += rotary
+        strain = strain + added
+        made["H"] += h
+        made["moment"] += h_rate + ca.vertcat(*_cross(omega, [h[k] for k in range(3)]))
+        turn = _tip_angles(kin, groups, L)[2] + ca.mtimes(ca.DM(terms.tip[None, :]), terms.q)
     if body is not None:
-        tip = _tip_motion(kin, groups, rates, L, R, accelerations)
-        shares = body_kinetics()(
+        tip = _twisted(_tip_motion(kin, groups, rates, L, R, accelerations), terms)
+        shares = body_kinetics(tip.angles)(
             tip.y, tip.rate, tip.acceleration, *(ca.vertcat(*v) for v in (omega, alpha, accel)),
             body.mass, body.offset, body.inertia,
         )  # fmt: skip
         for name, share in zip(made, shares, strict=True):
             made[name] = made[name] + share
         mass = mass + body.mass
-    return {"tip": _tip(kin, groups, L, R), "strain": strain, "mass": mass, **made}
+    tip_position = _tip(kin, groups, L, R)
+    return {"tip": tip_position, "strain": strain, "mass": mass, "twist": turn, **made}
 
 
 def axial_stiffness(kin: PointKinematics, EA, L, ea_shape: tuple[float, ...]):

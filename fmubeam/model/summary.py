@@ -24,6 +24,7 @@ def describe(request: Request) -> str:
             ("a body at the tip", beam.tip),
             ("Kelvin-Voigt damping", beam.damping),
             ("mounted on a bus", hub.mount),
+            ("torsion", request.modes.torsion or None),
         )
         if present is not None
     ]
@@ -47,6 +48,7 @@ def summarize(
         inplane=nv,
         outofplane=nw,
         axial=na,
+        torsion=request.modes.torsion,
         axial_basis=symbols.axial_basis,
         axial_field=(QUASI_STATIC if mechanics.algebraic else DYNAMIC).name if na else None,
         fixed=fixed,

@@ -64,20 +64,55 @@ times the cost of one right-hand side.
 
 A body at the tip, Kelvin–Voigt damping and a mount on a bus are carried by the mass points
 as well. The body sits at the exact tip position (the running integral at ξ = 1) with the
-exact tip angles ψ(L), θ(L) of the section-angle fields; its kinetic energy and the
-potential of the origin's acceleration on it are untruncated (``body_kinetic_order`` is
-None), and its Lagrange equations, derived by CasADi in the tip's coordinates (P, ψ, θ),
-reach q through their Jacobian (:func:`fmubeam.model.tip.body_equations`). With a body of
-some mass or inertia the last four bending functions (of four or more) are the static
-deflections under a tip force, a tip moment and the two distributed loads, and the strain
-functions are the slopes of sin(iπξ/2), some non-zero at the tip, where the body's tension
-acts: with six functions the first frequency of Kane's beam carrying half its own mass at
-the tip is within 8.1e-12 of the frequency equation (``tests/test_appendage.py``; six
-clamped-free modes in ``kane``: 4.3e-5). The damping acts on the rates of the curvatures of
-the bending energy, D = ½∫(EI_z (d/dt(cos θ ψ'))² + EI_y θ̇'²) dX, with the force −η ∂D/∂q̇,
-so that at rest every bending mode decays at ζω = ηω²/2 as in the modal formulations. A
-mount changes only the motion of the root the mass points see and the axes of the loads
-(:mod:`fmubeam.model.mount`).
+exact tip angles ψ(L), θ(L) of the section-angle fields, in the section of the torsionally
+rigid beam: the twist-free frame Rz(ψ)Ry(−θ) of the tangent turns about it at the rate ψ'
+sin θ along the bent axis, the section does not, so the body's axes are Rz(ψ)Ry(−θ)Rx(χ)
+with χ = −∫₀ᴸ ψ' sin θ dX (by the quadrature of the points;
+:func:`fmubeam.model.pointwise._rigid_twist`). A moment about the tangent, such as that of
+a panel off the axis accelerated across it, then reaches the bending: on Kane's spin-up
+with a 5 kg panel 0.5 m above the axis, 6 + 6 functions put ``tip.w`` within 5.6e-6 m of
+the 3D reference rod with GJ = 1000 EI over 0–15 s, 2.2e-3 m without χ
+(``tests/test_appendage.py``). Without torsion the bending energy keeps the twist-free
+frame's curvatures (χ along the axis would turn them where EI_y ≠ EI_z). The body's kinetic
+energy and the potential of the origin's acceleration on it are untruncated
+(``body_kinetic_order`` is None), and its Lagrange equations, derived by CasADi in the
+tip's coordinates (P, ψ, θ, χ), reach q through their Jacobian
+(:func:`fmubeam.model.tip.body_equations`). With a body of some mass or inertia the last
+four bending functions (of four or more) are the static deflections under a tip force, a
+tip moment and the two distributed loads, and the strain functions are the slopes of
+sin(iπξ/2), some non-zero at the tip, where the body's tension acts: with six functions the
+first frequency of Kane's beam carrying half its own mass at the tip is within 8.1e-12 of
+the frequency equation (``tests/test_appendage.py``; six clamped-free modes in ``kane``:
+4.3e-5). The damping acts on the rates of the curvatures of the bending energy, D = ½∫(EI_z
+(d/dt(cos θ ψ'))² + EI_y θ̇'²) dX, with the force −η ∂D/∂q̇, so that at rest every bending
+mode decays at ζω = ηω²/2 as in the modal formulations. A mount changes only the motion of
+the root the mass points see and the axes of the loads (:mod:`fmubeam.model.mount`).
+
+Torsion, opt-in (``Modes.torsion`` = N twist functions, a beam with ``GJ`` and ``rhoIp``,
+both bending planes; :mod:`fmubeam.model.twist`): a twist field φ = Σ φᵢ(ξ) q_φᵢ with
+φᵢ = sin((2i − 1)πξ/2), the last two replaced by ξ − ξ²/2 and ξ when a body is at the tip
+(the twists under a uniform and a tip torque: the shaft modes have no slope at the tip and
+converge like 1/n there). The
+material frame is Rz(ψ)Ry(−θ)Rx(χ + φ) with χ(X) = −∫₀ˣ ψ' sin θ (running integral at the
+points); its curvatures are exactly κ₁ = φ', κ₂ = −θ' cos β + ψ' cos θ sin β,
+κ₃ = θ' sin β + ψ' cos θ cos β (β = χ + φ), and U = ½∫(EA ε² + GJ κ₁² + EI_y κ₂² + EI_z κ₃²)
+with unequal EI_y = ``EI_w``, EI_z = ``EI``. The section's rotary inertia about the
+tangent adds ½∫ρI_p ω₁² with ω₁ = Ω·t + ψ̇ sin θ + χ̇ + φ̇, the tip body sits on the material
+tip section (its sixth tip coordinate is χ(L) + φ(L), so its offset and inertia couple
+bending and twist exactly) and ``tip.twist`` = χ(L) + φ(L). Exact: kinematics, strain
+measures, the torsional inertia, the body. Not exact or not modelled: the Gauss rule and
+the bases (discretisation), the bending rotary inertia (as in every Euler–Bernoulli
+formulation here), damping of the twist (η acts on the twist-free frame's bending
+curvatures), torsion with a free hub or condensed stretch (refused). Measured: the shaft
+with a tip inertia, (ωL/c) tan(ωL/c) = ρI_p L / I_tip, within 1e-11 with 4 twist functions
+(2.6 % with the four shaft modes alone); the static tip twist under an offset body's torque
+T L / GJ to 1e-7; Kane's spin-up with a 5 kg panel 0.5 m above the axis against the
+converged 3D rod (estimated error 5.5e-6 m in v), 6 + 6 bending and 4 twist functions:
+for GJ = EI/1.3 tip.v 1.8e-6 m, tip.w 5.9e-8 m, tip.u 1.7e-7 m, tip.twist 1.1e-8 rad (peak
+9.5e-3 rad); for GJ = EI/10 with EI_y = 10 EI_z 1.0e-6 m, 1.3e-6 m, 1.1e-7 m and 1.2e-7 rad
+(peak 0.092 rad), where with the shaft modes and ξ alone w was 1.4e-4 m off (1.0e-5 m with
+8 twist functions): the torque that (EI_y − EI_z) κ₂κ₃ spreads along the span is what
+ξ − ξ²/2 takes (``tests/test_torsion.py``).
 """
 
 from .base import Formulation, register
