@@ -32,9 +32,9 @@ from fmubeam.studies.cosim.ssp import (
     BINDABLE,
     SSD_NAMESPACES,
     SSPError,
-    _parameter_set,
-    _q,
     parameter_file,
+    parameter_set_element,
+    qualified,
 )
 
 SSD = "SystemStructure.ssd"
@@ -192,11 +192,11 @@ def _bind(root: ET.Element, members: dict, component: _Component, values: dict) 
         member, bound = parameter_file(component.name), {}
         for element in root.iterfind("ssd:System/ssd:Elements/ssd:Component", SSD_NAMESPACES):
             if element.get("name") == component.name:
-                holder = ET.SubElement(element, _q("ssd", "ParameterBindings"))
-                ET.SubElement(holder, _q("ssd", "ParameterBinding"), source=member)
+                holder = ET.SubElement(element, qualified("ssd", "ParameterBindings"))
+                ET.SubElement(holder, qualified("ssd", "ParameterBinding"), source=member)
     bound.update(values)
     members[member] = ET.tostring(
-        _parameter_set(f"{component.name} start values", bound),
+        parameter_set_element(f"{component.name} start values", bound),
         encoding="UTF-8",
         xml_declaration=True,
     )

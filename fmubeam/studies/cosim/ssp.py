@@ -54,7 +54,8 @@ OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 BINDABLE = ("parameter", "input")  # the causalities libcosim applies a binding to
 
 
-def _q(prefix: str, tag: str) -> str:
+def qualified(prefix: str, tag: str) -> str:
+    """``tag`` in the SSP namespace ``prefix`` (ssd, ssc, ssv), as ElementTree spells it."""
     return f"{{{SSD_NAMESPACES[prefix]}}}{tag}"
 
 
@@ -72,12 +73,13 @@ def parameter_file(unit: str) -> str:
     return f"resources/{unit}.ssv"
 
 
-def _parameter_set(name: str, values: dict[str, float]) -> ET.Element:
-    parameter_set = ET.Element(_q("ssv", "ParameterSet"), version="1.0", name=name)
-    parameters = ET.SubElement(parameter_set, _q("ssv", "Parameters"))
+def parameter_set_element(name: str, values: dict[str, float]) -> ET.Element:
+    """An SSV ParameterSet named ``name`` giving each variable its Real value."""
+    parameter_set = ET.Element(qualified("ssv", "ParameterSet"), version="1.0", name=name)
+    parameters = ET.SubElement(parameter_set, qualified("ssv", "Parameters"))
     for variable, value in values.items():
-        parameter = ET.SubElement(parameters, _q("ssv", "Parameter"), name=variable)
-        ET.SubElement(parameter, _q("ssv", "Real"), value=repr(float(value)))
+        parameter = ET.SubElement(parameters, qualified("ssv", "Parameter"), name=variable)
+        ET.SubElement(parameter, qualified("ssv", "Real"), value=repr(float(value)))
     return parameter_set
 
 
@@ -120,11 +122,13 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
     staging = Path(tempfile.mkdtemp(prefix=".ssp-units-", dir=path.parent))
     try:
         resources: dict[str, Path | bytes] = {}
-        root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=system.name)
+        root = ET.Element(
+            qualified("ssd", "SystemStructureDescription"), version="1.0", name=system.name
+        )
         if system.description:
             root.set("description", system.description)
-        ssd_system = ET.SubElement(root, _q("ssd", "System"), name=system.name)
-        elements = ET.SubElement(ssd_system, _q("ssd", "Elements"))
+        ssd_system = ET.SubElement(root, qualified("ssd", "System"), name=system.name)
+        elements = ET.SubElement(ssd_system, qualified("ssd", "Elements"))
         connectors_of = _connectors(system)
         for unit, fmu_path in system.units.items():
             resource = f"resources/{unit}.fmu"
@@ -136,43 +140,50 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
             resources[resource] = fmu_path
             component = ET.SubElement(
                 elements,
-                _q("ssd", "Component"),
+                qualified("ssd", "Component"),
                 name=unit,
                 type="application/x-fmu-sharedlibrary",
                 source=resource,
             )
             if connectors_of[unit]:
-                holder = ET.SubElement(component, _q("ssd", "Connectors"))
+                holder = ET.SubElement(component, qualified("ssd", "Connectors"))
                 for variable, kind in connectors_of[unit]:
                     connector = ET.SubElement(
-                        holder, _q("ssd", "Connector"), name=variable, kind=kind
+                        holder, qualified("ssd", "Connector"), name=variable, kind=kind
                     )
-                    ET.SubElement(connector, _q("ssc", "Real"))
+                    ET.SubElement(connector, qualified("ssc", "Real"))
             bound = _bindable(fmu_path, values)
             if bound:
-                bindings = ET.SubElement(component, _q("ssd", "ParameterBindings"))
-                ET.SubElement(bindings, _q("ssd", "ParameterBinding"), source=parameter_file(unit))
+                bindings = ET.SubElement(component, qualified("ssd", "ParameterBindings"))
+                ET.SubElement(
+                    bindings, qualified("ssd", "ParameterBinding"), source=parameter_file(unit)
+                )
                 resources[parameter_file(unit)] = ET.tostring(
-                    _parameter_set(f"{unit} start values", bound),
+                    parameter_set_element(f"{unit} start values", bound),
                     encoding="UTF-8",
                     xml_declaration=True,
                 )
         if system.connections:
-            holder = ET.SubElement(ssd_system, _q("ssd", "Connections"))
+            holder = ET.SubElement(ssd_system, qualified("ssd", "Connections"))
             for c in system.connections:
                 ET.SubElement(
                     holder,
-                    _q("ssd", "Connection"),
+                    qualified("ssd", "Connection"),
                     startElement=c.source,
                     startConnector=c.source_variable,
                     endElement=c.target,
                     endConnector=c.target_variable,
                 )
         experiment = ET.SubElement(
-            root, _q("ssd", "DefaultExperiment"), startTime="0", stopTime=repr(system.stop_time)
+            root,
+            qualified("ssd", "DefaultExperiment"),
+            startTime="0",
+            stopTime=repr(system.stop_time),
         )
-        annotations = ET.SubElement(experiment, _q("ssd", "Annotations"))
-        annotation = ET.SubElement(annotations, _q("ssc", "Annotation"), type=MASTER_ANNOTATION)
+        annotations = ET.SubElement(experiment, qualified("ssd", "Annotations"))
+        annotation = ET.SubElement(
+            annotations, qualified("ssc", "Annotation"), type=MASTER_ANNOTATION
+        )
         ET.SubElement(
             annotation,
             "{urn:fmubeam:cosim}Master",
@@ -180,7 +191,7 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
             method=system.method,
             extrapolation=system.extrapolation,
         )
-        osp = ET.SubElement(annotations, _q("ssc", "Annotation"), type=OSP_ANNOTATION)
+        osp = ET.SubElement(annotations, qualified("ssc", "Annotation"), type=OSP_ANNOTATION)
         algorithm = ET.SubElement(osp, f"{{{OSP_NAMESPACE}}}Algorithm")
         ET.SubElement(
             algorithm,
