@@ -38,6 +38,7 @@ def _studies() -> tuple[str, ...]:
 
 
 def arguments(parser: argparse.ArgumentParser) -> None:
+    from fmubeam.studies.cosim.ssp import ANNOTATIONS
     from fmubeam.studies.cosim.system import EXTRAPOLATIONS, METHODS
     from fmubeam.studies.spacecraft.systems import BUILT_IN_SYSTEMS
 
@@ -73,6 +74,15 @@ def arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_number("the tolerance"),
         default=1e-10,
         help="iterative coupling: relative residual tolerance (1e-10)",
+    )
+    parser.add_argument(
+        "--annotations",
+        action="append",
+        choices=ANNOTATIONS,
+        default=[],
+        help="built-in systems and studies: a tool-specific annotation for the SSP file "
+        "written, repeatable (omsimulator: what OMSimulator's SSP import needs; none by "
+        "default)",
     )
     parser.add_argument(
         "-o",
@@ -132,6 +142,7 @@ def _run_study(args: argparse.Namespace, say) -> int:
         step_size=args.step,
         method=args.method,
         extrapolation=args.extrapolation,
+        annotations=tuple(args.annotations),
     )
     for path in outcome.files:
         print(f"wrote {path}")
@@ -182,7 +193,9 @@ def run(args: argparse.Namespace) -> int:
         output.mkdir(parents=True, exist_ok=True)
         say(f"{args.system}: building the units (cached ones are reused)")
         system = built_in_system(args.system)
-        ssp_path = write_ssp(system, output / f"{system.name}.ssp")
+        ssp_path = write_ssp(
+            system, output / f"{system.name}.ssp", annotations=tuple(args.annotations)
+        )
         print(f"wrote {ssp_path}")
     elif Path(args.system).is_file():
         output.mkdir(parents=True, exist_ok=True)

@@ -1,10 +1,11 @@
 """Edit an SSP file's start values consistently, and check that its bindings agree.
 
 An SSP file from :func:`~.ssp.write_ssp` carries each start value twice: in the
-component-level binding (``resources/<unit>.ssv``, what libcosim and OMSimulator apply)
-and in the unit copy (``resources/<unit>.fmu``: its start attributes and
-``resources/start_values.txt``, what a master that applies no binding, FMPy's
-``simulate_ssp`` or ecos, starts from). An edit of one alone reaches only some masters:
+component-level binding (``resources/<unit>.ssv``, what libcosim and OMSimulator apply;
+a file written for OMSimulator repeats them in a system-level binding) and in the unit
+copy (``resources/<unit>.fmu``: its start attributes and ``resources/start_values.txt``,
+what a master that applies no binding, FMPy's ``simulate_ssp`` or ecos, starts from).
+An edit of one alone reaches only some masters:
 
 - :func:`set_start_values` edits both (``fmubeam ssp set system.ssp bus.bus.J=500``);
 - :func:`binding_mismatches` lists every binding whose value differs from the value the
@@ -95,30 +96,44 @@ def _unit_start_values(unit: Path) -> tuple[dict[str, float], dict[str, str]]:
     return starts, causality
 
 
+def _system_bindings(root: ET.Element) -> tuple[str, ...]:
+    """The archive members of the system-level parameter sets (names
+    ``<component>.<variable>``; written for OMSimulator)."""
+    found = root.iterfind("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding", SSD_NAMESPACES)
+    return tuple(b.get("source") for b in found if b.get("source"))
+
+
 def binding_mismatches(path: str | os.PathLike) -> list[str]:
-    """Every component-level binding whose value differs from the value its unit copy
-    starts with (what a master that applies no binding runs with), one message each."""
+    """Every binding (component- or system-level) whose value differs from the value its
+    unit copy starts with (what a master that applies no binding runs with), one message
+    each."""
     path = Path(path)
     messages = []
     with zipfile.ZipFile(path) as archive, tempfile.TemporaryDirectory() as scratch:
-        _, components = _components(path, archive)
+        root, components = _components(path, archive)
+        bound = []  # (component, variable, value, member)
         for component in components.values():
-            if not component.bindings:
-                continue
-            unit = Path(scratch) / f"{component.name}.fmu"
-            unit.write_bytes(archive.read(component.source))
-            starts, _ = _unit_start_values(unit)
             for member in component.bindings:
-                for variable, value in _bound_values(archive.read(member)).items():
-                    carried = starts.get(variable)
-                    if carried is None or not math.isclose(carried, value, rel_tol=1e-15):
-                        messages.append(
-                            f"{component.name}.{variable}: bound to {value!r} in {member}, but "
-                            f"the unit {component.source} starts from {carried!r}: masters "
-                            "that apply bindings (libcosim) and those that do not (FMPy's "
-                            "simulate_ssp, ecos) run different systems; fix it with "
-                            f"`fmubeam ssp set {path.name} {component.name}.{variable}=VALUE`"
-                        )
+                values = _bound_values(archive.read(member))
+                bound += [(component.name, v, x, member) for v, x in values.items()]
+        for member in _system_bindings(root):
+            for name, value in _bound_values(archive.read(member)).items():
+                bound.append((*_split(name, components, path), value, member))
+        starts: dict[str, dict[str, float]] = {}
+        for name, variable, value, member in bound:
+            if name not in starts:
+                unit = Path(scratch) / f"{name}.fmu"
+                unit.write_bytes(archive.read(components[name].source))
+                starts[name] = _unit_start_values(unit)[0]
+            carried = starts[name].get(variable)
+            if carried is None or not math.isclose(carried, value, rel_tol=1e-15):
+                messages.append(
+                    f"{name}.{variable}: bound to {value!r} in {member}, but the unit "
+                    f"{components[name].source} starts from {carried!r}: masters that apply "
+                    "bindings (libcosim, OMSimulator) and those that do not (FMPy's "
+                    "simulate_ssp, ecos) run different systems; fix it with "
+                    f"`fmubeam ssp set {path.name} {name}.{variable}=VALUE`"
+                )
     return messages
 
 
@@ -168,6 +183,16 @@ def set_start_values(path: str | os.PathLike, values: Mapping[str, float]) -> Pa
             bindable = {v: x for v, x in edits.items() if causality[v] in BINDABLE}
             if bindable:
                 _bind(root, members, component, bindable)
+                for member in _system_bindings(root):  # OMSimulator's copy of the bindings
+                    system_bound = _bound_values(members[member])
+                    system_bound.update({f"{name}.{v}": x for v, x in bindable.items()})
+                    members[member] = ET.tostring(
+                        parameter_set_element(
+                            root.get("name", "system") + " start values", system_bound
+                        ),
+                        encoding="UTF-8",
+                        xml_declaration=True,
+                    )
     members["SystemStructure.ssd"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
     with (
         atomic_file(path, prefix=".ssp-") as temporary,

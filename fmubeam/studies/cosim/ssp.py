@@ -52,6 +52,12 @@ MASTER_ANNOTATION = "org.fmubeam.cosim"
 OSP_ANNOTATION = "com.opensimulationplatform"
 OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 BINDABLE = ("parameter", "input")  # the causalities libcosim applies a binding to
+# OMSimulator's vendor annotation; its importer matches prefixed names (pugixml, no
+# namespace processing), so the prefix must be ``oms`` and the SSP ones ssd, ssc, ssv.
+OMSIMULATOR_ANNOTATION = "org.openmodelica"
+OMS_NAMESPACE = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+SYSTEM_PARAMETER_FILE = "resources/system-bindings.ssv"  # system-level, for OMSimulator
+ANNOTATIONS = ("omsimulator",)  # the optional tool-specific annotations write_ssp writes
 
 
 def qualified(prefix: str, tag: str) -> str:
@@ -100,7 +106,37 @@ def _check_bindable(unit: str, fmu: Path, values: dict[str, float]) -> None:
         )
 
 
-def write_ssp(system: System, path: str | os.PathLike) -> Path:
+def _omsimulator_annotation(system: System, tolerance: float) -> ET.Element:
+    """OMSimulator's system annotation: a weakly coupled system (its fixed-step master
+    ``oms-ma``) at the Jacobi step, with the units' tolerance (it hands its own, 1e-4, to
+    every unit's setup otherwise). Its importer refuses a system without one."""
+    annotations = ET.Element(qualified("ssd", "Annotations"))
+    annotation = ET.SubElement(
+        annotations, qualified("ssc", "Annotation"), type=OMSIMULATOR_ANNOTATION
+    )
+    oms = ET.SubElement(annotation, f"{{{OMS_NAMESPACE}}}Annotations")
+    information = ET.SubElement(oms, f"{{{OMS_NAMESPACE}}}SimulationInformation")
+    ET.SubElement(
+        information,
+        f"{{{OMS_NAMESPACE}}}FixedStepMaster",
+        description="oms-ma",
+        stepSize=repr(system.explicit_step_size or system.step_size),
+        relativeTolerance=repr(tolerance),
+    )
+    return annotations
+
+
+def _tolerance(units: list[Path]) -> float:
+    """The smallest tolerance the units' DefaultExperiments state (1e-4 if none does)."""
+    stated = []
+    for unit in units:
+        experiment = fmpy.read_model_description(str(unit)).defaultExperiment
+        if experiment is not None and experiment.tolerance is not None:
+            stated.append(float(experiment.tolerance))
+    return min(stated, default=1e-4)
+
+
+def write_ssp(system: System, path: str | os.PathLike, annotations: tuple[str, ...] = ()) -> Path:
     """Write ``system`` as an SSP 1.0 file that other tools run as written.
 
     Each fmubeam unit with start values goes in as a copy that carries them (start
@@ -112,11 +148,23 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
     DefaultExperiment carries fmubeam's master settings and libcosim's fixed-step
     algorithm with ``system.explicit_step_size``
     (the step an explicit, Jacobi master needs; ``step_size`` if not given).
+
+    ``annotations`` adds tool-specific parts, off by default: ``"omsimulator"`` writes
+    OMSimulator's system annotation (its importer refuses a file without one) and a
+    system-level binding of the same values named ``<component>.<variable>``, the only
+    names OMSimulator applies to a variable that starts with its component's name.
     """
+    unknown = sorted(set(annotations) - set(ANNOTATIONS))
+    if unknown:
+        raise ValueError(
+            f"unknown SSP annotation {', '.join(map(repr, unknown))}; "
+            f"allowed: {', '.join(ANNOTATIONS)}"
+        )
     for prefix, uri in SSD_NAMESPACES.items():
         ET.register_namespace(prefix, uri)
     ET.register_namespace("fmubeam", "urn:fmubeam:cosim")
     ET.register_namespace("osp", OSP_NAMESPACE)
+    ET.register_namespace("oms", OMS_NAMESPACE)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".ssp-units-", dir=path.parent))
@@ -130,6 +178,8 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
         ssd_system = ET.SubElement(root, qualified("ssd", "System"), name=system.name)
         elements = ET.SubElement(ssd_system, qualified("ssd", "Elements"))
         connectors_of = _connectors(system)
+        system_bound: dict[str, float] = {}  # <component>.<variable>, for OMSimulator
+        units: list[Path] = []
         for unit, fmu_path in system.units.items():
             resource = f"resources/{unit}.fmu"
             values = dict(system.start_values.get(unit, {}))
@@ -138,6 +188,7 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
             elif values:  # another tool's unit: its parameters and inputs as bindings only
                 _check_bindable(unit, fmu_path, values)
             resources[resource] = fmu_path
+            units.append(fmu_path)
             component = ET.SubElement(
                 elements,
                 qualified("ssd", "Component"),
@@ -153,6 +204,7 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
                     )
                     ET.SubElement(connector, qualified("ssc", "Real"))
             bound = _bindable(fmu_path, values)
+            system_bound.update({f"{unit}.{name}": value for name, value in bound.items()})
             if bound:
                 bindings = ET.SubElement(component, qualified("ssd", "ParameterBindings"))
                 ET.SubElement(
@@ -174,6 +226,19 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
                     endElement=c.target,
                     endConnector=c.target_variable,
                 )
+        if "omsimulator" in annotations:
+            if system_bound:  # before Elements, as SSP 1.0 orders a System's children
+                holder = ET.Element(qualified("ssd", "ParameterBindings"))
+                ET.SubElement(
+                    holder, qualified("ssd", "ParameterBinding"), source=SYSTEM_PARAMETER_FILE
+                )
+                ssd_system.insert(0, holder)
+                resources[SYSTEM_PARAMETER_FILE] = ET.tostring(
+                    parameter_set_element(f"{system.name} start values", system_bound),
+                    encoding="UTF-8",
+                    xml_declaration=True,
+                )
+            ssd_system.append(_omsimulator_annotation(system, _tolerance(units)))
         experiment = ET.SubElement(
             root,
             qualified("ssd", "DefaultExperiment"),

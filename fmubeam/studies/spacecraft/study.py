@@ -38,18 +38,20 @@ def run_study(
     step_size: float | None = None,
     method: str | None = None,
     extrapolation: str | None = None,
+    annotations: tuple[str, ...] = (),
 ) -> StudyOutcome:
     """Build, run the three ways, measure, and write the study's files into ``output``:
     ``<name>.ssp``, ``result.csv`` (co-simulation), ``monolithic.csv``, ``rigid.csv``,
-    ``<name>.png`` and ``report.md``. A run that fails keeps what it had recorded and its
-    reason; the others still run and the report says what failed."""
+    ``<name>.png`` and ``report.md`` (``annotations``: as for :func:`write_ssp`). A run
+    that fails keeps what it had recorded and its reason; the others still run and the
+    report says what failed."""
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     if stop_time is not None:
         study = dataclasses.replace(study, window=_clipped_window(study.window, stop_time))
     units = build_study_units(study, cache_dir=cache_dir, progress=progress)
     system = study_system(study, units)
-    files = [write_ssp(system, output / f"{study.name}.ssp")]
+    files = [write_ssp(system, output / f"{study.name}.ssp", annotations=annotations)]
     progress(f"{study.name}: wrote {files[0]}")
     overrides = {
         "stop_time": stop_time,
