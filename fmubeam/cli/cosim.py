@@ -44,6 +44,7 @@ def _studies() -> tuple[str, ...]:
 
 
 def arguments(parser: argparse.ArgumentParser) -> None:
+    from fmubeam.studies.cosim.ssp import ANNOTATIONS
     from fmubeam.studies.cosim.system import EXTRAPOLATIONS, METHODS
     from fmubeam.studies.spacecraft.systems import BUILT_IN_SYSTEMS
 
@@ -79,6 +80,15 @@ def arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_number("the tolerance"),
         default=1e-10,
         help="iterative coupling: relative residual tolerance (1e-10)",
+    )
+    parser.add_argument(
+        "--annotations",
+        action="append",
+        choices=ANNOTATIONS,
+        default=[],
+        help="built-in systems and studies: a tool-specific annotation for the SSP file "
+        "written, repeatable (omsimulator: what OMSimulator's SSP import needs; none by "
+        "default)",
     )
     parser.add_argument(
         "-o",
@@ -142,6 +152,7 @@ def _run_study(args: argparse.Namespace, say) -> int:
             method=args.method,
             extrapolation=args.extrapolation,
             figure_format=args.format,
+            annotations=tuple(args.annotations),
         )
     finally:
         progress.done()
@@ -198,7 +209,9 @@ def run(args: argparse.Namespace) -> int:
     if str(args.system) in BUILT_IN_SYSTEMS:
         say(f"{args.system}: building the units (cached ones are reused)")
         system = built_in_system(args.system)
-        ssp_path = write_ssp(system, output / f"{system.name}.ssp")
+        ssp_path = write_ssp(
+            system, output / f"{system.name}.ssp", annotations=tuple(args.annotations)
+        )
         print(f"wrote {ssp_path}")
     else:
         try:

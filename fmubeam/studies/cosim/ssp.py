@@ -52,9 +52,16 @@ MASTER_ANNOTATION = "org.fmubeam.cosim"
 OSP_ANNOTATION = "com.opensimulationplatform"
 OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 BINDABLE = ("parameter", "input")  # the causalities libcosim applies a binding to
+# OMSimulator's vendor annotation; its importer matches prefixed names (pugixml, no
+# namespace processing), so the prefix must be ``oms`` and the SSP ones ssd, ssc, ssv.
+OMSIMULATOR_ANNOTATION = "org.openmodelica"
+OMS_NAMESPACE = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+SYSTEM_PARAMETER_FILE = "resources/system-bindings.ssv"  # system-level, for OMSimulator
+ANNOTATIONS = ("omsimulator",)  # the optional tool-specific annotations write_ssp writes
 
 
-def qualified_tag(prefix: str, tag: str) -> str:
+def qualified(prefix: str, tag: str) -> str:
+    """``tag`` in the SSP namespace ``prefix`` (ssd, ssc, ssv), as ElementTree spells it."""
     return f"{{{SSD_NAMESPACES[prefix]}}}{tag}"
 
 
@@ -73,11 +80,12 @@ def parameter_file(unit: str) -> str:
 
 
 def parameter_set_element(name: str, values: dict[str, float]) -> ET.Element:
-    parameter_set = ET.Element(qualified_tag("ssv", "ParameterSet"), version="1.0", name=name)
-    parameters = ET.SubElement(parameter_set, qualified_tag("ssv", "Parameters"))
+    """An SSV ParameterSet named ``name`` giving each variable its Real value."""
+    parameter_set = ET.Element(qualified("ssv", "ParameterSet"), version="1.0", name=name)
+    parameters = ET.SubElement(parameter_set, qualified("ssv", "Parameters"))
     for variable, value in values.items():
-        parameter = ET.SubElement(parameters, qualified_tag("ssv", "Parameter"), name=variable)
-        ET.SubElement(parameter, qualified_tag("ssv", "Real"), value=repr(float(value)))
+        parameter = ET.SubElement(parameters, qualified("ssv", "Parameter"), name=variable)
+        ET.SubElement(parameter, qualified("ssv", "Real"), value=repr(float(value)))
     return parameter_set
 
 
@@ -98,7 +106,37 @@ def _check_bindable(unit: str, fmu: Path, values: dict[str, float]) -> None:
         )
 
 
-def write_ssp(system: System, path: str | os.PathLike) -> Path:
+def _omsimulator_annotation(system: System, tolerance: float) -> ET.Element:
+    """OMSimulator's system annotation: a weakly coupled system (its fixed-step master
+    ``oms-ma``) at the Jacobi step, with the units' tolerance (it hands its own, 1e-4, to
+    every unit's setup otherwise). Its importer refuses a system without one."""
+    annotations = ET.Element(qualified("ssd", "Annotations"))
+    annotation = ET.SubElement(
+        annotations, qualified("ssc", "Annotation"), type=OMSIMULATOR_ANNOTATION
+    )
+    oms = ET.SubElement(annotation, f"{{{OMS_NAMESPACE}}}Annotations")
+    information = ET.SubElement(oms, f"{{{OMS_NAMESPACE}}}SimulationInformation")
+    ET.SubElement(
+        information,
+        f"{{{OMS_NAMESPACE}}}FixedStepMaster",
+        description="oms-ma",
+        stepSize=repr(system.explicit_step_size or system.step_size),
+        relativeTolerance=repr(tolerance),
+    )
+    return annotations
+
+
+def _tolerance(units: list[Path]) -> float:
+    """The smallest tolerance the units' DefaultExperiments state (1e-4 if none does)."""
+    stated = []
+    for unit in units:
+        experiment = fmpy.read_model_description(str(unit)).defaultExperiment
+        if experiment is not None and experiment.tolerance is not None:
+            stated.append(float(experiment.tolerance))
+    return min(stated, default=1e-4)
+
+
+def write_ssp(system: System, path: str | os.PathLike, annotations: tuple[str, ...] = ()) -> Path:
     """Write ``system`` as an SSP 1.0 file that other tools run as written.
 
     Each fmubeam unit with start values goes in as a copy that carries them (start
@@ -110,24 +148,38 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
     DefaultExperiment carries fmubeam's master settings and libcosim's fixed-step
     algorithm with ``system.explicit_step_size``
     (the step an explicit, Jacobi master needs; ``step_size`` if not given).
+
+    ``annotations`` adds tool-specific parts, off by default: ``"omsimulator"`` writes
+    OMSimulator's system annotation (its importer refuses a file without one) and a
+    system-level binding of the same values named ``<component>.<variable>``, the only
+    names OMSimulator applies to a variable that starts with its component's name.
     """
+    unknown = sorted(set(annotations) - set(ANNOTATIONS))
+    if unknown:
+        raise ValueError(
+            f"unknown SSP annotation {', '.join(map(repr, unknown))}; "
+            f"allowed: {', '.join(ANNOTATIONS)}"
+        )
     for prefix, uri in SSD_NAMESPACES.items():
         ET.register_namespace(prefix, uri)
     ET.register_namespace("fmubeam", "urn:fmubeam:cosim")
     ET.register_namespace("osp", OSP_NAMESPACE)
+    ET.register_namespace("oms", OMS_NAMESPACE)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".ssp-units-", dir=path.parent))
     try:
         resources: dict[str, Path | bytes] = {}
         root = ET.Element(
-            qualified_tag("ssd", "SystemStructureDescription"), version="1.0", name=system.name
+            qualified("ssd", "SystemStructureDescription"), version="1.0", name=system.name
         )
         if system.description:
             root.set("description", system.description)
-        ssd_system = ET.SubElement(root, qualified_tag("ssd", "System"), name=system.name)
-        elements = ET.SubElement(ssd_system, qualified_tag("ssd", "Elements"))
+        ssd_system = ET.SubElement(root, qualified("ssd", "System"), name=system.name)
+        elements = ET.SubElement(ssd_system, qualified("ssd", "Elements"))
         connectors_of = _connectors(system)
+        system_bound: dict[str, float] = {}  # <component>.<variable>, for OMSimulator
+        units: list[Path] = []
         for unit, fmu_path in system.units.items():
             resource = f"resources/{unit}.fmu"
             values = dict(system.start_values.get(unit, {}))
@@ -136,25 +188,27 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
             elif values:  # another tool's unit: its parameters and inputs as bindings only
                 _check_bindable(unit, fmu_path, values)
             resources[resource] = fmu_path
+            units.append(fmu_path)
             component = ET.SubElement(
                 elements,
-                qualified_tag("ssd", "Component"),
+                qualified("ssd", "Component"),
                 name=unit,
                 type="application/x-fmu-sharedlibrary",
                 source=resource,
             )
             if connectors_of[unit]:
-                holder = ET.SubElement(component, qualified_tag("ssd", "Connectors"))
+                holder = ET.SubElement(component, qualified("ssd", "Connectors"))
                 for variable, kind in connectors_of[unit]:
                     connector = ET.SubElement(
-                        holder, qualified_tag("ssd", "Connector"), name=variable, kind=kind
+                        holder, qualified("ssd", "Connector"), name=variable, kind=kind
                     )
-                    ET.SubElement(connector, qualified_tag("ssc", "Real"))
+                    ET.SubElement(connector, qualified("ssc", "Real"))
             bound = _bindable(fmu_path, values)
+            system_bound.update({f"{unit}.{name}": value for name, value in bound.items()})
             if bound:
-                bindings = ET.SubElement(component, qualified_tag("ssd", "ParameterBindings"))
+                bindings = ET.SubElement(component, qualified("ssd", "ParameterBindings"))
                 ET.SubElement(
-                    bindings, qualified_tag("ssd", "ParameterBinding"), source=parameter_file(unit)
+                    bindings, qualified("ssd", "ParameterBinding"), source=parameter_file(unit)
                 )
                 resources[parameter_file(unit)] = ET.tostring(
                     parameter_set_element(f"{unit} start values", bound),
@@ -162,25 +216,38 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
                     xml_declaration=True,
                 )
         if system.connections:
-            holder = ET.SubElement(ssd_system, qualified_tag("ssd", "Connections"))
+            holder = ET.SubElement(ssd_system, qualified("ssd", "Connections"))
             for c in system.connections:
                 ET.SubElement(
                     holder,
-                    qualified_tag("ssd", "Connection"),
+                    qualified("ssd", "Connection"),
                     startElement=c.source,
                     startConnector=c.source_variable,
                     endElement=c.target,
                     endConnector=c.target_variable,
                 )
+        if "omsimulator" in annotations:
+            if system_bound:  # before Elements, as SSP 1.0 orders a System's children
+                holder = ET.Element(qualified("ssd", "ParameterBindings"))
+                ET.SubElement(
+                    holder, qualified("ssd", "ParameterBinding"), source=SYSTEM_PARAMETER_FILE
+                )
+                ssd_system.insert(0, holder)
+                resources[SYSTEM_PARAMETER_FILE] = ET.tostring(
+                    parameter_set_element(f"{system.name} start values", system_bound),
+                    encoding="UTF-8",
+                    xml_declaration=True,
+                )
+            ssd_system.append(_omsimulator_annotation(system, _tolerance(units)))
         experiment = ET.SubElement(
             root,
-            qualified_tag("ssd", "DefaultExperiment"),
+            qualified("ssd", "DefaultExperiment"),
             startTime="0",
             stopTime=repr(system.stop_time),
         )
-        annotations = ET.SubElement(experiment, qualified_tag("ssd", "Annotations"))
+        annotations = ET.SubElement(experiment, qualified("ssd", "Annotations"))
         annotation = ET.SubElement(
-            annotations, qualified_tag("ssc", "Annotation"), type=MASTER_ANNOTATION
+            annotations, qualified("ssc", "Annotation"), type=MASTER_ANNOTATION
         )
         ET.SubElement(
             annotation,
@@ -189,7 +256,7 @@ def write_ssp(system: System, path: str | os.PathLike) -> Path:
             method=system.method,
             extrapolation=system.extrapolation,
         )
-        osp = ET.SubElement(annotations, qualified_tag("ssc", "Annotation"), type=OSP_ANNOTATION)
+        osp = ET.SubElement(annotations, qualified("ssc", "Annotation"), type=OSP_ANNOTATION)
         algorithm = ET.SubElement(osp, f"{{{OSP_NAMESPACE}}}Algorithm")
         ET.SubElement(
             algorithm,

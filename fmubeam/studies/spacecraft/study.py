@@ -39,10 +39,12 @@ def run_study(
     method: str | None = None,
     extrapolation: str | None = None,
     figure_format: str = "png",
+    annotations: tuple[str, ...] = (),
 ) -> StudyOutcome:
     """Build, run the three ways, measure, and write the study's files into ``output``:
     ``<name>.ssp``, ``result.csv`` (co-simulation), ``monolithic.csv``, ``rigid.csv``,
-    ``<name>.<figure_format>`` and ``report.md``; each CSV header names its unit. A run
+    ``<name>.<figure_format>`` and ``report.md``; each CSV header names its unit
+    (``annotations``: as for :func:`write_ssp`). A run
     that fails keeps what it had recorded and its reason; the others still run and the
     report says what failed."""
     output = Path(output)
@@ -51,7 +53,7 @@ def run_study(
         study = dataclasses.replace(study, window=_clipped_window(study.window, stop_time))
     units = build_study_units(study, cache_dir=cache_dir, progress=progress)
     system = study_system(study, units)
-    files = [write_ssp(system, output / f"{study.name}.ssp")]
+    files = [write_ssp(system, output / f"{study.name}.ssp", annotations=annotations)]
     progress(f"{study.name}: wrote {files[0]}")
     overrides = {
         "stop_time": stop_time,
