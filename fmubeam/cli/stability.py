@@ -14,14 +14,12 @@ import sys
 
 from fmubeam.cli.registry import EXIT_FAILURE, EXIT_OK, EXIT_USAGE, command, error, quiet
 
-SYSTEMS = ("slew", "slew3d", "jitter", "spinup")
-
 
 def arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "systems",
         nargs="*",
-        help=f"systems to map (default: all of {', '.join(SYSTEMS)})",
+        help="systems to map (default: every shipped system: slew, slew3d, jitter and the spin-up)",
     )
     parser.add_argument("--docs", help="write the table into this file, between its markers")
 
@@ -41,9 +39,9 @@ def run(args: argparse.Namespace) -> int:
     makers = shipped_systems()
     unknown = [name for name in args.systems if name not in makers]
     if unknown:
-        error("stability", f"unknown systems {unknown}; the shipped ones are {', '.join(SYSTEMS)}")
+        error("stability", f"unknown systems {unknown}; the shipped ones are {', '.join(makers)}")
         return EXIT_USAGE
-    maps = [map_system(makers[name](), say) for name in args.systems or SYSTEMS]
+    maps = [map_system(makers[name](), say) for name in args.systems or makers]
     print(map_table(maps))
     if args.docs:
         from fmubeam.studies.spacecraft.stability import write_map

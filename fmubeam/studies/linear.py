@@ -46,15 +46,12 @@ def scene_spin_rate(scene: Scene) -> float:
     return float(scene.hub.type.nominal_spin(scene.hub))
 
 
-PRESCRIBED = ("spinup", "constant")
-
-
 def driven(scene: Scene) -> Scene:
     """The scene with a prescribed hub (spin-up or constant spin) replaced by its drive as
     inputs, ``hub.omega`` and ``hub.alpha`` (hub kind ``input``): the same beam, whose
     linear model then has the hub's rate and acceleration as the columns of B. Other hubs
     (input, free) already have theirs."""
-    if scene.hub.kind not in PRESCRIBED:
+    if not scene.hub.type.prescribed:
         return scene
     return replace(scene, hub=replace(scene.hub, kind="input"))
 
@@ -91,7 +88,7 @@ def linearize_scene(
     at a given point they default to the prescribed values at ``time``).
     """
     given = states is not None or inputs is not None
-    if given and scene.hub.kind in PRESCRIBED:
+    if given and scene.hub.type.prescribed:
         inputs = {**_drive_at(scene, time), **(inputs or {})}
     rate = scene_spin_rate(scene) if spin is None else float(spin)
     # the scene's names were checked against its own hub when it was read; the driven

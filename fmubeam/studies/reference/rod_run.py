@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fmubeam.model.hub import HubMotion, kane_spinup
+from fmubeam.model.hub import SPINUP, HubMotion, kane_spinup
 from fmubeam.studies.reference.estimates import richardson
 from fmubeam.studies.reference.integrators import BandedLU, RadauIIA, RadauStepper
 from fmubeam.studies.reference.rod import COORDINATES_PER_NODE, Rod, RodMesh
@@ -55,7 +55,7 @@ class RodResult:
 
 def hub_rates(hub: HubMotion) -> HubRates:
     """Ω(t), Ω̇(t) about the hub z axis of a planar hub motion (``spinup`` or ``constant``)."""
-    if hub.kind == "spinup":
+    if hub.type is SPINUP:
 
         def rates(t: float) -> tuple[np.ndarray, np.ndarray]:
             _, omega, alpha = kane_spinup(t, hub.Omega_s, hub.T_s)

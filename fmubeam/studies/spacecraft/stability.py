@@ -29,7 +29,12 @@ from fmubeam.studies.spacecraft.pointing import (
     slew3d_study,
     study_system,
 )
-from fmubeam.studies.spacecraft.systems import build_units, slew_system, spinup_system
+from fmubeam.studies.spacecraft.systems import (
+    SPINUP_SYSTEM,
+    build_units,
+    slew_system,
+    spinup_system,
+)
 
 MARGIN = 2.0
 BEGIN, END = "<!-- stability map: begin -->", "<!-- stability map: end -->"
@@ -46,7 +51,7 @@ def shipped_systems() -> dict[str, Callable[[], System]]:
         "slew": lambda: slew_system(build_units(appendages=2)),
         "slew3d": study(slew3d_study),
         "jitter": study(jitter_study),
-        "spinup": lambda: spinup_system(build_units(appendages=1), stop_time=10.0),
+        SPINUP_SYSTEM: lambda: spinup_system(build_units(appendages=1), stop_time=10.0),
     }
 
 
