@@ -22,13 +22,14 @@ from fmubeam.model.tip import TipBody
 UNIFORM: tuple[float, ...] = (1.0,)
 
 
-def _check_positive(name: str, value: float) -> float:
+def check_positive(name: str, value: float) -> float:
+    """``value`` as a float, or a ValueError naming ``name`` when it is not a finite number > 0."""
     try:
         value = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"beam property {name} must be a number, got {value!r}") from None
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"beam property {name} must be a finite number > 0, got {value!r}")
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return value
 
 
@@ -106,8 +107,10 @@ class BeamProperties:
 
     def __post_init__(self) -> None:
         for key in ("L", "rhoA", "EI", "EA"):
-            object.__setattr__(self, key, _check_positive(key, getattr(self, key)))
-        ei_w = self.EI if self.EI_w is None else _check_positive("EI_w", self.EI_w)
+            object.__setattr__(
+                self, key, check_positive(f"beam property {key}", getattr(self, key))
+            )
+        ei_w = self.EI if self.EI_w is None else check_positive("beam property EI_w", self.EI_w)
         object.__setattr__(self, "EI_w", ei_w)
         if (self.GJ is None) != (self.rhoIp is None):
             raise ValueError(
@@ -116,7 +119,9 @@ class BeamProperties:
             )
         for key in ("GJ", "rhoIp"):
             if getattr(self, key) is not None:
-                object.__setattr__(self, key, _check_positive(key, getattr(self, key)))
+                object.__setattr__(
+                    self, key, check_positive(f"beam property {key}", getattr(self, key))
+                )
         for key in ("rhoA_shape", "EI_shape", "EA_shape"):
             object.__setattr__(self, key, _check_shape(key, getattr(self, key)))
         if self.tip is not None and not isinstance(self.tip, TipBody):

@@ -45,23 +45,13 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from fmubeam.model.beam import BeamProperties
+from fmubeam.model.beam import BeamProperties, check_positive
 from fmubeam.studies.reference.element import hermite_shapes
 from fmubeam.studies.reference.integrators import BandedMatrix
 
 COORDINATES_PER_NODE = 8  # x, y, z, x', y', z', φ, φ'
 ELEMENT_COORDINATES = 16
 CLAMPED_DOFS = (0, 1, 2, 4, 5, 6)  # root position, the tangent's direction, root twist
-
-
-def _positive(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -80,8 +70,8 @@ class Rod:
             raise ValueError("the 3D reference rod is uniform: give a beam without shapes")
         if self.beam.damping is not None:
             raise ValueError("the 3D reference rod is undamped: give a beam with damping=None")
-        object.__setattr__(self, "GJ", _positive("GJ", self.GJ))
-        object.__setattr__(self, "rhoIp", _positive("rhoIp", self.rhoIp))
+        object.__setattr__(self, "GJ", check_positive("GJ", self.GJ))
+        object.__setattr__(self, "rhoIp", check_positive("rhoIp", self.rhoIp))
 
 
 # --- kinematics of the section (CasADi or NumPy arrays alike) -----------------------------

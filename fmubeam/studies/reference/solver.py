@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse
 
-from fmubeam.model.beam import BeamProperties
+from fmubeam.model.beam import BeamProperties, check_positive
 from fmubeam.model.hub import SPINUP, HubMotion, kane_spinup
 from fmubeam.studies.metrics import peak as peak_of
 from fmubeam.studies.reference.element import (
@@ -345,16 +345,6 @@ def _increment_scale(mesh: BeamMesh, *, with_hub: bool) -> np.ndarray:
 # --- the simulation -----------------------------------------------------------------------
 
 
-def _check_positive(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return value
-
-
 def simulate_reference(
     beam: BeamProperties,
     hub: HubMotion,
@@ -405,10 +395,10 @@ def simulate_reference(
         )
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    t_end = _check_positive("t_end", t_end)
-    dt = _check_positive("dt", dt)
+    t_end = check_positive("t_end", t_end)
+    dt = check_positive("dt", dt)
     output_interval = (
-        dt if output_interval is None else _check_positive("output_interval", output_interval)
+        dt if output_interval is None else check_positive("output_interval", output_interval)
     )
     if not math.isfinite(initial_omega):
         raise ValueError(f"initial_omega must be finite, got {initial_omega!r}")
