@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from fmubeam.model import appendage, formulations
-from fmubeam.model.axial import AUTO, AxialBasis, axial_basis
+from fmubeam.model.axial import axial_basis
 from fmubeam.model.beam import BeamProperties, Damping, preset
 from fmubeam.model.condensation import QuasiStatic, motion_rates, quasi_static_solution
 from fmubeam.model.contract import Mechanics, Model, ModelOrigin, Variable
@@ -62,11 +62,9 @@ from fmubeam.model.outputs import (
 from fmubeam.model.parameters import check_fixed, parameter
 from fmubeam.model.point_assembly import expanded, point_mechanics_of
 from fmubeam.model.pointwise import (
-    KINEMATICS,
-    AxialTreatment,
-    axial_treatment,
     strain_basis_energies,
 )
+from fmubeam.model.request import Request
 from fmubeam.model.summary import describe, summarize
 from fmubeam.model.tip import TipBody
 from fmubeam.model.twist import check_torsion, with_twist_states, without_rigid_torsion
@@ -77,46 +75,6 @@ __all__ = ["ALL_OUTPUTS", "available_outputs", "build_model", "unpruned_model"]
 
 
 # -- 1. the request ---------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Request:
-    """What to build, checked."""
-
-    spec: Formulation
-    beam: BeamProperties
-    hub: HubMotion
-    modes: Modes
-    outputs: tuple[str, ...] | None
-    name: str | None
-    fixed: dict[str, float]
-
-    @property
-    def free(self) -> bool:
-        return self.hub.type.free
-
-    @property
-    def treatment(self) -> AxialTreatment:
-        """The axial basis and whether the axial coordinates are states ("auto" resolved by
-        :meth:`fmubeam.model.axial.AutoBasis.choose`)."""
-        return axial_treatment(self.spec, replace(self.modes, axial_basis=self.auto_basis[0].name))
-
-    @property
-    def auto_basis(self) -> tuple[AxialBasis, str | None]:
-        """The requested basis, or the one "auto" takes and why when not its plain default."""
-        requested = axial_basis(self.modes.axial_basis)
-        if not requested.automatic:
-            return requested, None
-        appended = any(x is not None for x in (self.beam.tip, self.beam.damping, self.hub.mount))
-        loaded = self.beam.tip is not None and self.beam.tip.mass > 0
-        strain = self.spec.axial_strain
-        return AUTO.choose(strain, strain in KINEMATICS, appended, loaded)
-
-    @property
-    def counts(self) -> tuple[int, int, int]:
-        """Axial, in-plane and out-of-plane coordinates."""
-        na = self.modes.axial if self.spec.has_axial_field else 0
-        return na, self.modes.inplane, self.modes.outofplane
 
 
 def check_request(

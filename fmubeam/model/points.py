@@ -14,6 +14,8 @@ import casadi as ca
 import numpy as np
 from numpy.polynomial import legendre
 
+AXIAL, INPLANE, OUTOFPLANE = 0, 1, 2  # coordinate groups, in the order of q
+
 
 @dataclass(frozen=True)
 class PointRule:

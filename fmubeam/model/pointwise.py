@@ -64,7 +64,14 @@ from fmubeam.model.axial import AUTO, axial_basis, axial_field
 from fmubeam.model.formulations.context import BeamEnergies, BeamSymbols
 from fmubeam.model.kinematics import polynomial_shape
 from fmubeam.model.modes import axial_shapes, bending_shapes, corrected_bending_shapes
-from fmubeam.model.points import PointField, PointKinematics, point_rule
+from fmubeam.model.points import (
+    AXIAL,
+    INPLANE,
+    OUTOFPLANE,
+    PointField,
+    PointKinematics,
+    point_rule,
+)
 from fmubeam.model.tip import TipSymbols, body_equations, body_kinetics
 
 if TYPE_CHECKING:
@@ -75,7 +82,6 @@ MIN_POINTS = 8
 EXTRA_POINTS = 4
 DF1_MIN_POINTS = 8
 DF1_EXTRA_POINTS = 2
-AXIAL, INPLANE, OUTOFPLANE = 0, 1, 2  # coordinate groups, in the order of q
 
 
 def points_for(bending_functions: int, kinematics: str = "exact") -> int:

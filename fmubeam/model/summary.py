@@ -9,9 +9,9 @@ from fmubeam.model.axial import DYNAMIC, QUASI_STATIC
 from fmubeam.model.contract import BeamSummary
 
 if TYPE_CHECKING:
-    from fmubeam.model.assembly import Request
     from fmubeam.model.contract import Mechanics
     from fmubeam.model.formulations.context import BeamSymbols
+    from fmubeam.model.request import Request
 
 
 def describe(request: Request) -> str:

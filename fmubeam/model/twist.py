@@ -31,8 +31,7 @@ import numpy as np
 
 from fmubeam.model.contract import Variable
 from fmubeam.model.kinematics import polynomial_shape
-from fmubeam.model.points import PointKinematics
-from fmubeam.model.pointwise import INPLANE, OUTOFPLANE
+from fmubeam.model.points import INPLANE, OUTOFPLANE, PointKinematics
 
 RIGID = {"GJ": None, "rhoIp": None, "torsion": 0}  # the fields of a torsionally rigid request
 
