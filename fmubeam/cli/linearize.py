@@ -16,13 +16,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from typing import TYPE_CHECKING
 
 from fmubeam.cli.registry import (
     EXIT_FAILURE,
     EXIT_OK,
-    EXIT_RUNS_FAILED,
     EXIT_USAGE,
     Progress,
     command,
@@ -34,6 +32,7 @@ from fmubeam.cli.registry import (
     output_folder,
     positive_integer,
     quiet,
+    runs_failed,
     scene_argument,
 )
 
@@ -183,11 +182,9 @@ def run(args: argparse.Namespace) -> int:
         print(plot_campbell(diagram, output / f"campbell.{args.format}"))
         print(write_campbell_csv(diagram, output / "campbell.csv"))
         if diagram.failures:
-            error("linearize", f"no steady spin at {len(diagram.failures)} of {points} points "
-                  "(left out of the diagram, their rows 'failed' in campbell.csv):")  # fmt: skip
-            for failure in diagram.failures:
-                print(f"  {failure}", file=sys.stderr)
-            return EXIT_RUNS_FAILED
+            heading = (f"no steady spin at {len(diagram.failures)} of {points} points (left "
+                       "out of the diagram, their rows 'failed' in campbell.csv):")  # fmt: skip
+            return runs_failed("linearize", heading, [str(f) for f in diagram.failures])
         return EXIT_OK
     progress = Progress(enabled=not quiet(args), what="linearize")
     progress(f"linearising {len(scene.formulations)} formulations")

@@ -117,6 +117,17 @@ def error(command_name: str, message: object) -> None:
     print(f"fmubeam {command_name}: {message}", file=sys.stderr)
 
 
+def runs_failed(command_name: str, heading: str, failures: list[str], shown: int = 20) -> int:
+    """Name the failed runs on stderr under ``heading`` (the first ``shown``) and return
+    :data:`EXIT_RUNS_FAILED`: the one way every command reports runs that failed."""
+    error(command_name, heading)
+    for failure in failures[:shown]:
+        print(f"  {failure}", file=sys.stderr)
+    if len(failures) > shown:
+        print(f"  ... and {len(failures) - shown} more", file=sys.stderr)
+    return EXIT_RUNS_FAILED
+
+
 # -- arguments several commands take ------------------------------------------------------
 
 OUTPUT_ROOT = Path("out")  # every command writes into out/<scene or command> by default

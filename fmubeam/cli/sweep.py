@@ -9,13 +9,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
 from fmubeam.cli.registry import (
     EXIT_OK,
-    EXIT_RUNS_FAILED,
     EXIT_USAGE,
     UsageError,
     command,
@@ -26,6 +24,7 @@ from fmubeam.cli.registry import (
     positive_integer,
     positive_number,
     quiet,
+    runs_failed,
 )
 
 
@@ -214,19 +213,18 @@ def run(args: argparse.Namespace) -> int:
                           units=column_units(units, list(rows[0])))  # fmt: skip
         print(f"plot: {path}")
     if failed:
-        report_failed(failed, list(grid), folder / "sweep.csv")
-        return EXIT_RUNS_FAILED
+        return report_failed(failed, list(grid), folder / "sweep.csv")
     return EXIT_OK
 
 
 def report_failed(
     failed: list[dict[str, Any]], swept: list[str], table: Path, shown: int = 20
-) -> None:
+) -> int:
     """Name the failed runs on stderr (unit, swept values, reason), the first ``shown``."""
-    error("sweep", f"{len(failed)} run(s) failed (status 'failed' in {table}):")
-    for row in failed[:shown]:
+    lines = []
+    for row in failed:
         values = ", ".join(f"{name} = {row[name]:g}" for name in swept if name in row)
         where = f"{row['unit']}" + (f" at {values}" if values else "")
-        print(f"  {where}: {row['message']}", file=sys.stderr)
-    if len(failed) > shown:
-        print(f"  ... and {len(failed) - shown} more", file=sys.stderr)
+        lines.append(f"{where}: {row['message']}")
+    heading = f"{len(failed)} run(s) failed (status 'failed' in {table}):"
+    return runs_failed("sweep", heading, lines, shown)

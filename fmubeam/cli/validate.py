@@ -4,20 +4,18 @@ exact reference, written as validation.md with its figures."""
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
 
 from fmubeam.cli.registry import (
     EXIT_OK,
-    EXIT_RUNS_FAILED,
     Progress,
     command,
     default_output,
-    error,
     figure_format_argument,
     output_folder,
     positive_integer,
     quiet,
+    runs_failed,
 )
 
 
@@ -68,9 +66,6 @@ def run(args: argparse.Namespace) -> int:
     command_line += f" --format {args.format}" if args.format != "png" else ""
     print(write_report(study, args.output, command=command_line, figure_format=args.format))
     if study.failures:
-        error("validate-formulations", f"{len(study.failures)} run(s) failed (listed under "
-              "'Failed runs' in the report):")  # fmt: skip
-        for failure in study.failures:
-            print(f"  {failure}", file=sys.stderr)
-        return EXIT_RUNS_FAILED
+        heading = f"{len(study.failures)} run(s) failed (listed under 'Failed runs' in the report):"
+        return runs_failed("validate-formulations", heading, [str(f) for f in study.failures])
     return EXIT_OK
