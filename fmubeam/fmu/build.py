@@ -45,7 +45,7 @@ from fmubeam.fmu.codegen import (
 )
 from fmubeam.fmu.config import CONFIG_HEADER, config_header
 from fmubeam.fmu.cost import BuildCost, check_build_cost, estimate_build_cost
-from fmubeam.fmu.defaults import choose_solver, model_exchange_note
+from fmubeam.fmu.defaults import choose_solver, model_exchange_note, model_exchange_rtol
 from fmubeam.fmu.description import model_description_xml
 from fmubeam.fmu.files import atomic_file, locked
 from fmubeam.fmu.processes import run_isolated, signals_deferred
@@ -217,6 +217,14 @@ def generate_unit_sources(
     if settings.method is None:
         settings = choice.settings.updated(settings)
         note += f" Default solver, chosen from the model's stiffness: {choice.reason}."
+    exchange_rtol = model_exchange_rtol(model)
+    if exchange_rtol is not None and settings.rtol is None:
+        settings = SolverSettings(rtol=exchange_rtol).updated(settings)
+        note += (
+            f" Default tolerance {exchange_rtol:g} (solver.rtol and the DefaultExperiment's):"
+            " an importer's solver at 1e-6 would be 1e-4 m off on a 30 s spin-up, thirty times"
+            " the model's own error."
+        )
     variables = unit_variables(model, settings)
     groups = fmi3.fmi3_variables(variables) if fmi_version == 3 else []
     equations = generate_equations(model, identifier, derivatives=derivatives)

@@ -39,6 +39,7 @@ import numpy as np
 
 from fmubeam.fmu.solver import SolverMethod, SolverSettings
 from fmubeam.model.contract import Model
+from fmubeam.model.formulations.base import REGISTRY
 
 RK4_STABLE = 2.5  # h |λ| per RK4 step: below the stability limit 2.83 (imaginary axis)
 RK4_MOST_SUBSTEPS = 2  # beyond this many substeps Radau5 was measured to be cheaper
@@ -67,6 +68,32 @@ class SolverChoice:
         )
 
 
+# The relative tolerance of a unit whose Model Exchange interface has no stiff states and
+# whose model error can be far below a truncated formulation's: the exact kinematics
+# (axial strain "exact") converge to the reference as functions are added (docs/accuracy.md:
+# 3.3e-6 m with 4 bending functions on Kane's spin-up to 4 rad/s, 1e-8 m with 10), while
+# every other formulation stops at its own error, 2e-4 m or more on every benchmark case
+# (about 1e-3 of the peak deflection). An importer's BDF solver at a relative tolerance of
+# 1e-6 (FMPy's CVode, with absolute tolerances of the tolerance times the state nominals)
+# is about 1e-4 m off on that spin-up: as much as the truncated formulations' own error,
+# thirty times the exact one's; at 1e-8 it is 5e-7 m off. The tolerance is the unit's
+# DefaultExperiment tolerance, which importers such as FMPy take when none is given.
+EXACT_MODEL_EXCHANGE_RTOL = 1e-8
+
+
+def model_exchange_rtol(model: Model) -> float | None:
+    """The unit's default relative tolerance chosen for its Model Exchange interface, or
+    None to keep the solver's default: :data:`EXACT_MODEL_EXCHANGE_RTOL` for a beam with
+    exact kinematics whose axial field is not a set of stiff states (module text above)."""
+    summary = model.summary
+    if summary is None or summary.axial_field == "dynamic":
+        return None
+    formulation = REGISTRY.get(summary.formulation)
+    if formulation is None or formulation.axial_strain != "exact":
+        return None
+    return EXACT_MODEL_EXCHANGE_RTOL
+
+
 def model_exchange_note(model: Model, largest: float, derivatives: bool) -> str:
     """What the unit's description says about its Model Exchange interface: how stiff the
     state equations are an importer's solver integrates, and what makes them less so."""
@@ -77,8 +104,13 @@ def model_exchange_note(model: Model, largest: float, derivatives: bool) -> str:
     summary = model.summary
     if summary is not None and summary.axial_field == "dynamic":
         text += (
-            " (the axial field's states; built with axial_field = quasi_static the unit has "
-            "no axial states and suits an importer's default solver)"
+            " (the axial field's states, stiff; built with axial_field = quasi_static the "
+            "unit has no axial states and suits an importer's default solver)"
+        )
+    elif summary is not None and summary.axial_field == "quasi_static":
+        text += (
+            " (no stiff states: the axial field is quasi-static, solved in every evaluation "
+            "of the derivatives, which costs about three times the mechanics)"
         )
     if derivatives:
         text += "; directional derivatives give an implicit solver its Jacobian"

@@ -60,7 +60,7 @@ from fmubeam.model.outputs import (
     output_variable,
 )
 from fmubeam.model.parameters import check_fixed, parameter
-from fmubeam.model.point_assembly import expanded, point_mechanics_of
+from fmubeam.model.point_assembly import expanded, point_mechanics_of, straight_line
 from fmubeam.model.pointwise import (
     strain_basis_energies,
 )
@@ -678,32 +678,38 @@ def to_model(
         result = mechanics.function(Q=Q_at, Qd=Qd_at, p=p_physical, **motion)
         return result["M"], result["rhs"]
 
-    if mechanics.algebraic:  # (Q, Q̇, Q̈) of every coordinate from those of the states
+    def condensed(linear_solver: str) -> tuple[ca.MX, ca.MX]:
+        """xdot and y with the algebraic coordinates solved by ``linear_solver``'s steps."""
         names = mechanics.coordinates
         quasi = QuasiStatic(names.index(mechanics.algebraic[0]), len(mechanics.algebraic),
                             mechanics.stiffness)  # fmt: skip
         arguments = [motion.get(n, ca.MX.zeros(size)) for n, size in mechanics.motion]
         rates = motion_rates(hub.type, t, dict(zip(mechanics.motion_names, arguments, strict=True)))
-        Q, Qd, Qdd = quasi_static_solution(
-            mechanics.function, quasi, Q, Qd, arguments, rates, p_physical
+        Q_all, Qd_all, Qdd = quasi_static_solution(
+            mechanics.function, quasi, Q, Qd, arguments, rates, p_physical, linear_solver
         )
         states_only = [i for i in range(len(names)) if not quasi.covers(i)]
-        xdot = [Qd[states_only], Qdd[states_only]]
+        xdot = [Qd_all[states_only], Qdd[states_only], *([omega3] if has_theta_state else [])]
+        y = mechanics.outputs(Q=Q_all, Qd=Qd_all, Qdd=Qdd, p=p_physical, **motion)["y"]
+        return ca.vertcat(*xdot), y
+
+    if mechanics.algebraic:  # (Q, Q̇, Q̈) of every coordinate from those of the states
+        xdot_all, y = straight_line(t, x, u, p, condensed("symbolicqr"))
+        if xdot_all is None:  # too long as SX: the MX solve
+            xdot_all, y = condensed("qr")
     else:
         M, rhs = evaluate(Q, Qd)
         Qdd = (spec.solve or qr_solve)(MechanicsAt(M, rhs, Q, Qd, evaluate))
-        xdot = [Qd, Qdd]
-    xdot += [omega3] if has_theta_state else []
-    if not mechanics.algebraic and mechanics.outputs.sparsity_jac("Qdd", "y").nnz() == 0:
-        Qdd = ca.MX.zeros(Qdd.sparsity())  # outputs without Q̈ (no loads): no solve for them
-    y = mechanics.outputs(Q=Q, Qd=Qd, Qdd=Qdd, p=p_physical, **motion)["y"]
+        xdot_all = ca.vertcat(Qd, Qdd, *([omega3] if has_theta_state else []))
+        if mechanics.outputs.sparsity_jac("Qdd", "y").nnz() == 0:
+            Qdd = ca.MX.zeros(Qdd.sparsity())  # outputs without Q̈ (no loads): no solve for them
+        y = mechanics.outputs(Q=Q, Qd=Qd, Qdd=Qdd, p=p_physical, **motion)["y"]
     mounted = hub.mount is not None
     outputs = [output_variable(n, mounted) for n in wanted if n != "hub.theta"]
     if "hub.theta" in wanted and not free and not has_theta_state:
         outputs = [output_variable("hub.theta"), *outputs]
         y = ca.vertcat(theta, y)
 
-    xdot_all = ca.vertcat(*xdot)
     text = request_text(request)
     states = _state_variables(request, axial_states=not mechanics.algebraic)
     if has_theta_state:
