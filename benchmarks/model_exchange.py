@@ -2,15 +2,22 @@
 
 Each formulation is built as the unit of Kane's spin-up (Kane's beam, 4 rad/s in 15 s,
 4 bending modes; the axial field with 1 rod mode, or 3 strain functions for the strain
-basis of ``exact``, ``hanagud_sarkar`` and ``nonlinear``) in two forms where it has an axial
-field: as its default (axial coordinates as states: stiff) and with the axial field
-quasi-static (``axial_field = "quasi_static"``: algebraic unknowns solved inside the unit,
-no stiff states). Each unit runs 30 s through FMPy's ``simulate_fmu`` with its default
-options (output interval 30 s / 500), as Co-Simulation (the unit's own solver and
-settings) and as Model Exchange (FMPy's CVode, its defaults). The error is the largest
-|tip.v − reference| at the output times against the converged reference
-(``load_converged("kane_4")``, estimated errors below 1e-8 m); CPU is ``time.process_time``
-of the ``simulate_fmu`` call, the shorter of two runs.
+basis of ``exact``, ``hanagud_sarkar`` and ``nonlinear``) in the forms a user builds:
+
+- the Co-Simulation unit as shipped (the default build: the axial field, where there is
+  one, as states, stiff, integrated by the unit's own implicit solver);
+- the Model Exchange form: the axial field quasi-static (``axial_field = "quasi_static"``:
+  solved inside every evaluation of the derivatives, no stiff states), or the default unit
+  for a formulation without an axial field;
+- the default unit's Model Exchange interface (the stiff form, for comparison).
+
+Each unit runs 30 s through FMPy's ``simulate_fmu`` with its default options (output
+interval 30 s / 500; the unit's DefaultExperiment tolerance), as Co-Simulation (the unit's
+own solver) and as Model Exchange (FMPy's CVode). The error is the largest |tip.v −
+reference| at the output times against the converged reference (``load_converged
+("kane_4")``, estimated errors below 1e-8 m); CPU is ``time.process_time`` of the
+``simulate_fmu`` call, the shortest of three runs. The ratio is the Model Exchange form's
+CPU over the Co-Simulation unit's.
 
     python -m benchmarks model_exchange # writes benchmarks/results/model_exchange.md
 """
@@ -34,11 +41,14 @@ from fmubeam.studies.reference import load_converged
 STOP = 30.0
 
 
-def run(path: str, fmi_type: str, reference) -> tuple[float, float | None, str]:
-    """CPU seconds (shorter of two runs), the largest tip.v error (None if it failed) and
-    what went wrong."""
-    best, error, problem = np.inf, None, ""
-    for _ in range(2):
+Run = tuple[float, float | None, str]  # CPU (s), largest tip.v error (None: failed), why
+
+
+def run(path: str, fmi_type: str, reference) -> Run:
+    """CPU seconds (shortest of three runs), the largest tip.v error (None if it failed)
+    and what went wrong."""
+    best, error = np.inf, None
+    for _ in range(3):
         started = time.process_time()
         try:
             result = fmpy.simulate_fmu(path, stop_time=STOP, fmi_type=fmi_type, output=["tip.v"])
@@ -49,44 +59,52 @@ def run(path: str, fmi_type: str, reference) -> tuple[float, float | None, str]:
             return best, None, f"stopped at t = {result['time'][-1]:.3g} s"
         exact = np.interp(result["time"], reference.t, reference.tip_v)
         error = float(np.max(np.abs(result["tip.v"] - exact)))
-    return best, error, problem
+    return best, error, ""
+
+
+def unit(key: str, field: str) -> str:
+    """The unit of Kane's spin-up of formulation ``key`` with the axial field ``field``."""
+    modes = Modes(inplane=4, axial=axial_modes_for(key), axial_field=field)
+    model = build_model(key, "kane1987", HubMotion(kind="spinup"), modes, outputs=("tip.v",))
+    return str(build_fmu(model))
+
+
+def error_text(outcome: Run) -> str:
+    return f"{outcome[1]:.2e}" if outcome[1] is not None else f"failed: {outcome[2]}"
 
 
 def main() -> None:
     reference = load_converged("kane_4")
     rows = []
     for key, formulation in REGISTRY.items():
-        fields = ["auto", "quasi_static"] if formulation.has_axial_field else ["auto"]
-        for field in fields:
-            modes = Modes(inplane=4, axial=axial_modes_for(key), axial_field=field)
-            model = build_model(key, "kane1987", HubMotion(kind="spinup"), modes,
-                                outputs=("tip.v",))  # fmt: skip
-            path = str(build_fmu(model))
-            cs = run(path, "CoSimulation", reference)
-            me = run(path, "ModelExchange", reference)
-            label = "states" if field == "auto" and formulation.has_axial_field else field
-            label = label if formulation.has_axial_field else "none"
-            rows.append((key, label, len(model.states), cs, me))
-            print(rows[-1], flush=True)
-
-    def error_text(run: tuple[float, float | None, str]) -> str:
-        return f"{run[1]:.2e}" if run[1] is not None else f"failed: {run[2]}"
+        shipped = unit(key, "auto")
+        exchange = unit(key, "quasi_static") if formulation.has_axial_field else shipped
+        cs = run(shipped, "CoSimulation", reference)
+        me = run(exchange, "ModelExchange", reference)
+        stiff = run(shipped, "ModelExchange", reference) if formulation.has_axial_field else None
+        tolerance = float(fmpy.read_model_description(exchange).defaultExperiment.tolerance)
+        form = "quasi-static axial field" if formulation.has_axial_field else "no axial field"
+        rows.append((key, form, tolerance, cs, me, stiff))
+        print(rows[-1], flush=True)
 
     lines = [
         "# Model Exchange (FMPy's CVode, defaults) against Co-Simulation (the unit's solver)",
         "",
         "Written by `benchmarks/model_exchange.py` (see its docstring for the case): Kane's "
         "spin-up, 30 s, FMPy's default options; errors of tip.v against the converged "
-        "reference.",
+        "reference. CS: the unit as shipped (axial field as states); ME: the Model Exchange "
+        "form (its DefaultExperiment tolerance given); last column: the shipped unit's own "
+        "Model Exchange interface (stiff axial states).",
         "",
-        "| formulation | axial field | states | CS CPU (s) | CS error (m) | ME CPU (s) "
-        "| ME error (m) | ME / CS CPU |",
-        "|---|---|---|---|---|---|---|---|",
+        "| formulation | ME form | ME tolerance | CS CPU (s) | CS error (m) | ME CPU (s) "
+        "| ME error (m) | ME / CS CPU | stiff form in ME: CPU (s), error (m) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for key, label, states, cs, me in rows:
+    for key, form, tolerance, cs, me, stiff in rows:
         ratio = f"{me[0] / cs[0]:.1f}" if me[1] is not None and cs[1] is not None else "–"
-        lines.append(f"| {key} | {label} | {states} | {cs[0]:.3f} | {error_text(cs)} | "
-                     f"{me[0]:.3f} | {error_text(me)} | {ratio} |")  # fmt: skip
+        other = "same unit" if stiff is None else f"{stiff[0]:.3f}, {error_text(stiff)}"
+        lines.append(f"| {key} | {form} | {tolerance:g} | {cs[0]:.3f} | {error_text(cs)} | "
+                     f"{me[0]:.3f} | {error_text(me)} | {ratio} | {other} |")  # fmt: skip
     (RESULTS_DIR / "model_exchange.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

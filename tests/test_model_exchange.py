@@ -1,5 +1,6 @@
 """Model Exchange under an importer's defaults: the unit's description says how stiff its
-state equations are, and the non-stiff form runs Kane's spin-up under FMPy's CVode."""
+state equations are, and the non-stiff form (the axial field quasi-static) of every
+formulation runs Kane's spin-up under FMPy's CVode at the error of the Co-Simulation unit."""
 
 from __future__ import annotations
 
@@ -11,16 +12,24 @@ import pytest
 
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.build import generate_unit_sources
-from fmubeam.fmu.defaults import RK4_STABLE, largest_eigenvalue
+from fmubeam.fmu.defaults import EXACT_MODEL_EXCHANGE_RTOL, RK4_STABLE, largest_eigenvalue
 from fmubeam.model.assembly import build_model
+from fmubeam.model.formulations.base import REGISTRY
 from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
 from fmubeam.studies.reference import load_converged
 
 
+def spinup_model(formulation: str, field: str):
+    """Kane's spin-up to 4 rad/s with 4 bending modes, the axial field as ``field`` (1 rod
+    mode, or 3 strain functions for the strain basis of exact, hanagud_sarkar, nonlinear)."""
+    axial = 3 if formulation in ("exact", "hanagud_sarkar", "nonlinear") else 1
+    modes = Modes(inplane=4, axial=axial, axial_field=field)
+    return build_model(formulation, "kane1987", HubMotion(kind="spinup"), modes, outputs=("tip.v",))
+
+
 def kane_model(field: str):
-    modes = Modes(inplane=4, axial=1, axial_field=field)
-    return build_model("kane", "kane1987", HubMotion(kind="spinup"), modes, outputs=("tip.v",))
+    return spinup_model("kane", field)
 
 
 def description_of(model) -> str:
@@ -40,18 +49,61 @@ def test_the_description_says_what_model_exchange_costs() -> None:
         assert ("axial_field = quasi_static" in text) == advice
 
 
-@pytest.mark.slow
-def test_the_quasi_static_unit_runs_model_exchange_with_fmpy_defaults(fmu_cache_dir) -> None:
-    """FMPy's simulate_fmu(fmi_type="ModelExchange") with its default options integrates the
-    non-stiff unit over the 30 s spin-up without a solver failure, at the error against the
-    converged reference that the same unit has in Co-Simulation (the 4-mode model's own,
-    about 2e-4 m; within a quarter of it)."""
-    path = build_fmu(kane_model("quasi_static"), cache_dir=fmu_cache_dir)
+def test_exact_units_without_axial_states_carry_the_tolerance_an_importer_needs() -> None:
+    """The DefaultExperiment tolerance, which FMPy's simulate_fmu takes when given none, is
+    tighter for exact's quasi-static form (its model error is far below the truncated
+    formulations'); units with stiff axial states keep the solver's default (their
+    Co-Simulation runs unchanged), and so do the truncated formulations."""
+
+    def tolerance(model) -> float:
+        text = generate_unit_sources(model).model_description
+        return float(re.search(r'DefaultExperiment[^>]*tolerance="([^"]*)"', text).group(1))
+
+    assert tolerance(spinup_model("exact", "quasi_static")) == EXACT_MODEL_EXCHANGE_RTOL
+    assert tolerance(spinup_model("exact", "dynamic")) == 1e-6
+    assert tolerance(kane_model("quasi_static")) == 1e-6
+
+
+def errors_under_fmpy_defaults(path, unit_for_co_simulation=None) -> dict[str, float]:
+    """The largest |tip.v error| against the converged reference of ``path`` in Model
+    Exchange and of ``unit_for_co_simulation`` (default: the same) in Co-Simulation, both
+    through simulate_fmu with its default options over the 30 s spin-up."""
     reference = load_converged("kane_4")
     errors = {}
-    for fmi_type in ("CoSimulation", "ModelExchange"):
-        result = fmpy.simulate_fmu(path, stop_time=30.0, fmi_type=fmi_type, output=["tip.v"])
+    for fmi_type, unit in (("CoSimulation", unit_for_co_simulation or path),
+                           ("ModelExchange", path)):  # fmt: skip
+        result = fmpy.simulate_fmu(unit, stop_time=30.0, fmi_type=fmi_type, output=["tip.v"])
         assert result["time"][-1] == pytest.approx(30.0)
         exact = np.interp(result["time"], reference.t, reference.tip_v)
-        errors[fmi_type] = np.max(np.abs(result["tip.v"] - exact))
-    assert errors["ModelExchange"] < 1.25 * errors["CoSimulation"]
+        errors[fmi_type] = float(np.max(np.abs(result["tip.v"] - exact)))
+    return errors
+
+
+# "The same error": CVode's integration error adds at most a quarter of the model's own
+# error (what the Co-Simulation unit shows: its solver's error is below 1e-6 of the peak
+# deflection by the unit's default accuracy, three orders below the model errors here).
+SAME_ERROR = 1.25
+
+
+def test_exact_model_exchange_with_fmpy_defaults_meets_the_model_error(fmu_cache_dir) -> None:
+    """exact's quasi-static unit (model error 3.3e-6 m on this case, docs/accuracy.md) through
+    FMPy's CVode with its defaults: no failure to 30 s, the error of Co-Simulation (at the
+    solver's default tolerance of 1e-6 CVode would be 1e-4 m off)."""
+    path = build_fmu(spinup_model("exact", "quasi_static"), cache_dir=fmu_cache_dir)
+    errors = errors_under_fmpy_defaults(path)
+    assert errors["ModelExchange"] < SAME_ERROR * errors["CoSimulation"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("formulation", sorted(REGISTRY))
+def test_every_model_exchange_form_runs_with_fmpy_defaults(formulation, fmu_cache_dir) -> None:
+    """FMPy's simulate_fmu(fmi_type="ModelExchange") with its default options integrates
+    each formulation's non-stiff unit (axial field quasi-static) over the 30 s spin-up
+    without a solver failure, at the error against the converged reference that the shipped
+    unit (axial field as states) has in Co-Simulation. `conventional` diverges without
+    geometric stiffening (1e10 m in both): only the run to 30 s is checked."""
+    exchange = build_fmu(spinup_model(formulation, "quasi_static"), cache_dir=fmu_cache_dir)
+    shipped = build_fmu(spinup_model(formulation, "auto"), cache_dir=fmu_cache_dir)
+    errors = errors_under_fmpy_defaults(exchange, shipped)
+    if REGISTRY[formulation].stiffens:
+        assert errors["ModelExchange"] < SAME_ERROR * errors["CoSimulation"]
