@@ -85,6 +85,7 @@ def errors_under_fmpy_defaults(path, unit_for_co_simulation=None) -> dict[str, f
 SAME_ERROR = 1.25
 
 
+@pytest.mark.slow  # a cold build of the condensed code: 5 s on an idle machine, 12 s loaded
 def test_exact_model_exchange_with_fmpy_defaults_meets_the_model_error(fmu_cache_dir) -> None:
     """exact's quasi-static unit (model error 3.3e-6 m on this case, docs/accuracy.md) through
     FMPy's CVode with its defaults: no failure to 30 s, the error of Co-Simulation (at the
@@ -107,3 +108,18 @@ def test_every_model_exchange_form_runs_with_fmpy_defaults(formulation, fmu_cach
     errors = errors_under_fmpy_defaults(exchange, shipped)
     if REGISTRY[formulation].stiffens:
         assert errors["ModelExchange"] < SAME_ERROR * errors["CoSimulation"]
+
+
+def test_the_model_exchange_form_of_a_scene_has_no_axial_states() -> None:
+    """``fmubeam build --model-exchange`` builds Scene.model_exchange_form(): the same beam,
+    motion and modes with the axial field quasi-static, the units named apart."""
+    from fmubeam.studies.scenes import load_scene
+
+    scene = load_scene("kane_spinup").only(["kane", "exact"])
+    form = scene.model_exchange_form()
+    for key in ("kane", "exact"):
+        shipped, exchange = scene.model(key), form.model(key)
+        assert exchange.name == f"kane_spinup_me_{key}"
+        assert shipped.summary.axial_field == "dynamic"
+        assert exchange.summary.axial_field == "quasi_static"
+        assert len(exchange.states) == len(shipped.states) - 2 * shipped.summary.axial

@@ -46,6 +46,14 @@ def arguments(parser: argparse.ArgumentParser) -> None:
         "variables, sources/buildDescription.xml)",
     )
     parser.add_argument(
+        "--model-exchange",
+        action="store_true",
+        help="build the units for an importer's solver (Model Exchange, e.g. CVode with "
+        "default settings): the axial field quasi-static instead of stiff states, named "
+        "<scene>_me_<formulation>; without it the axial field is states, as the unit's own "
+        "implicit solver in Co-Simulation integrates fastest",
+    )
+    parser.add_argument(
         "--case",
         default=None,
         help="with --error-budget: a shipped measurement table to use (it must be of the "
@@ -96,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"error budget {args.error_budget:g} m on {choice['case']} ({how}, "
               f"{choice['stop_time']:g} s):")  # fmt: skip
         print(budget_table(choice))
+    if args.model_exchange:
+        scene = scene.model_exchange_form()
     progress = Progress(len(scene.formulations), enabled=not quiet(args), what="build", unit="unit")
     units = build_scene_units(scene, output, progress=progress, fmi_version=args.fmi_version)
     progress.done()

@@ -147,6 +147,17 @@ class Scene:
             )
         return replace(self, formulations=tuple(keys), outputs=outputs)
 
+    def model_exchange_form(self) -> Scene:
+        """The same scene with the units for an importer's solver (Model Exchange): the
+        axial field, where a formulation has one, quasi-static (solved inside each
+        evaluation of the derivatives) instead of stiff states, and the units named
+        ``<scene>_me_<formulation>``. Their Co-Simulation interface works as well."""
+        return replace(
+            self,
+            name=f"{self.name}_me",
+            modes=replace(self.modes, axial_field="quasi_static"),
+        )
+
     def unit_name(self, formulation: str) -> str:
         return f"{self.name}_{formulation}"
 
