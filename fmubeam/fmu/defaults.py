@@ -110,7 +110,8 @@ def model_exchange_note(model: Model, largest: float, derivatives: bool) -> str:
     elif summary is not None and summary.axial_field == "quasi_static":
         text += (
             " (no stiff states: the axial field is quasi-static, solved in every evaluation "
-            "of the derivatives, which costs about three times the mechanics)"
+            "of the derivatives, which evaluates the mechanics twice and differentiates one "
+            "of them)"
         )
     if derivatives:
         text += "; directional derivatives give an implicit solver its Jacobian"

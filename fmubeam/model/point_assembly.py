@@ -191,9 +191,12 @@ def point_mechanics_of(
 
 # The mass-point mechanics with their axial coordinates as states are expanded from MX
 # (loops over the points, calls) to straight-line SX code, which runs faster
-# (benchmarks/cured_cost.py for the DF-1 strains, benchmarks/exact_cost.py for exact). Not
-# with condensed axial coordinates (the derivative of the expanded mechanics made the
-# generated code take 17 s to compile), and not beyond EXPANSION_LIMIT instructions: cold
+# (benchmarks/cured_cost.py for the DF-1 strains, benchmarks/exact_cost.py for exact). With
+# condensed axial coordinates the whole right-hand side and outputs are expanded instead
+# (straight_line; expanding the mechanics alone and differentiating them made the generated
+# code take 17 s to compile): exact 4 + 3 on Kane's beam builds in 3.2 s of CPU (1.8 s as
+# MX) and runs 4-5 times faster, but with derivatives=True its forward derivatives take
+# 18 s (3.6 s as MX). Neither beyond EXPANSION_LIMIT instructions: cold
 # builds with SX mechanics of 17 k to 35 k instructions took 4.2–5.8 s of CPU (exact 10 + 4
 # functions, 29 k; nonlinear 10 + 10 out of and in the plane + 4, 35 k), while exact 8 + 8
 # + 4 (48 k) is estimated by fmubeam.fmu.cost at 6 minutes of compiling and refused; as MX
