@@ -218,15 +218,21 @@ def expanded(function: ca.Function, strain: str) -> ca.Function:
 def straight_line(
     t: ca.MX, x: ca.MX, u: ca.MX, p: ca.MX, equations: tuple[ca.MX, ca.MX]
 ) -> tuple[ca.MX | None, ca.MX | None]:
-    """A model's ``(xdot, y)`` of ``(t, x, u, p)`` as calls of one straight-line SX function
-    (its linear solves must be ``symbolicqr``), or ``(None, None)`` when that code has more
-    than :data:`EXPANSION_LIMIT` instructions.
+    """A model's ``(xdot, y)`` of ``(t, x, u, p)`` as calls of two straight-line SX functions
+    with common subexpressions eliminated (the linear solves in ``equations`` must be
+    ``symbolicqr``), or ``(None, None)`` when that code has more than
+    :data:`EXPANSION_LIMIT` instructions.
 
     Used for condensed axial coordinates: their right-hand side evaluates the mechanics
     twice and differentiates one of them, which as MX costs several times the SX code
-    (exact 4 + 3 on Kane's beam: 20 µs against 4 µs per right-hand side)."""
-    function = ca.Function("equations", [t, x, u, p], list(equations)).expand()
-    if function.n_instructions() > EXPANSION_LIMIT:
+    (exact 4 + 3 on Kane's beam: 20 µs against 4 µs per right-hand side). Two functions, so
+    that an evaluation of the derivatives does not compute the outputs."""
+    arguments = [t, x, u, p]
+    functions = [
+        ca.Function(name, arguments, [expression]).expand(name, {"cse": True})
+        for name, expression in zip(("derivatives", "outputs"), equations, strict=True)
+    ]
+    if sum(f.n_instructions() for f in functions) > EXPANSION_LIMIT:
         return None, None
-    xdot, y = function(t, x, u, p)
+    xdot, y = (f(*arguments) for f in functions)
     return xdot, y
