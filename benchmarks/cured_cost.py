@@ -110,7 +110,9 @@ class _Levers:
                       pointwise.DF1_MIN_POINTS, pointwise.EXTRA_POINTS,
                       pointwise.DF1_EXTRA_POINTS, assembly.QuasiStatic,
                       fmu_build.COMPILE_FLAGS)  # fmt: skip
-        self.saved += (assembly.quasi_static_solution, assembly.qr_solve)
+        self.saved += (assembly.quasi_static_solution, assembly.qr_solve,
+                       point_assembly.EXPAND_CONDENSED)  # fmt: skip
+        point_assembly.EXPAND_CONDENSED = v.full_sx
         if not v.expand:
             point_assembly.EXPANDED_POINT_STRAINS = ()
         if v.full_sx:  # a linear solve that expands to SX
@@ -129,7 +131,8 @@ class _Levers:
         (point_assembly.EXPANDED_POINT_STRAINS, pointwise.MIN_POINTS, pointwise.DF1_MIN_POINTS,
          pointwise.EXTRA_POINTS, pointwise.DF1_EXTRA_POINTS,
          assembly.QuasiStatic, fmu_build.COMPILE_FLAGS,
-         assembly.quasi_static_solution, assembly.qr_solve) = self.saved  # fmt: skip
+         assembly.quasi_static_solution, assembly.qr_solve,
+         point_assembly.EXPAND_CONDENSED) = self.saved  # fmt: skip
         pointwise.point_kinematics.cache_clear()
 
 

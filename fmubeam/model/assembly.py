@@ -686,7 +686,14 @@ def to_model(
         arguments = [motion.get(n, ca.MX.zeros(size)) for n, size in mechanics.motion]
         rates = motion_rates(hub.type, t, dict(zip(mechanics.motion_names, arguments, strict=True)))
         Q_all, Qd_all, Qdd = quasi_static_solution(
-            mechanics.function, quasi, Q, Qd, arguments, rates, p_physical, linear_solver
+            mechanics.function,
+            quasi,
+            Q,
+            Qd,
+            arguments,
+            rates,
+            p_physical,
+            linear_solver=linear_solver,
         )
         states_only = [i for i in range(len(names)) if not quasi.covers(i)]
         xdot = [Qd_all[states_only], Qdd[states_only], *([omega3] if has_theta_state else [])]

@@ -203,6 +203,7 @@ def point_mechanics_of(
 # it builds in about a second.
 EXPANDED_POINT_STRAINS = ("moderate", "green", "exact")
 EXPANSION_LIMIT = 40_000
+EXPAND_CONDENSED = True  # condensed axial coordinates: the right-hand side as SX (straight_line)
 
 
 def expanded(function: ca.Function, strain: str) -> ca.Function:
@@ -227,6 +228,8 @@ def straight_line(
     twice and differentiates one of them, which as MX costs several times the SX code
     (exact 4 + 3 on Kane's beam: 20 µs against 4 µs per right-hand side). Two functions, so
     that an evaluation of the derivatives does not compute the outputs."""
+    if not EXPAND_CONDENSED:
+        return None, None
     arguments = [t, x, u, p]
     functions = [
         ca.Function(name, arguments, [expression]).expand(name, {"cse": True})
