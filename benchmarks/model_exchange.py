@@ -11,6 +11,11 @@ basis of ``exact``, ``hanagud_sarkar`` and ``nonlinear``) in the forms a user bu
   for a formulation without an axial field;
 - the default unit's Model Exchange interface (the stiff form, for comparison).
 
+The Model Exchange form also runs under an explicit solver: SciPy's ``solve_ivp``
+(Dormand-Prince 5(4), ``RK45``) on FMPy's ``FMU2Model``, at the unit's DefaultExperiment
+tolerance with absolute tolerances of that times the state nominals, as FMPy gives CVode
+(its CPU time is mostly SciPy's Python step loop).
+
 Each unit runs 30 s through FMPy's ``simulate_fmu`` with its default options (output
 interval 30 s / 500; the unit's DefaultExperiment tolerance), as Co-Simulation (the unit's
 own solver) and as Model Exchange (FMPy's CVode). The error is the largest |tip.v −
@@ -25,9 +30,12 @@ CPU over the Co-Simulation unit's.
 from __future__ import annotations
 
 import time
+from ctypes import POINTER, c_double
 
 import fmpy
 import numpy as np
+from fmpy.fmi2 import FMU2Model
+from scipy.integrate import solve_ivp
 
 from benchmarks.common import axial_modes_for
 from benchmarks.outputs import RESULTS_DIR
@@ -62,6 +70,56 @@ def run(path: str, fmi_type: str, reference) -> Run:
     return best, error, ""
 
 
+def explicit_run(path: str, reference) -> tuple[Run, int]:
+    """The Model Exchange interface of ``path`` under solve_ivp's RK45 (module text): CPU,
+    largest tip.v error at FMPy's default output times, and the right-hand sides taken."""
+    description = fmpy.read_model_description(path)
+    unit = FMU2Model(
+        guid=description.guid,
+        unzipDirectory=fmpy.extract(path),
+        modelIdentifier=description.modelExchange.modelIdentifier,
+        instanceName="explicit",
+    )
+    tolerance = float(description.defaultExperiment.tolerance)
+    tip = next(v.valueReference for v in description.modelVariables if v.name == "tip.v")
+    started = time.process_time()
+    unit.instantiate()
+    unit.setupExperiment(tolerance=tolerance, startTime=0.0)
+    unit.enterInitializationMode()
+    unit.exitInitializationMode()
+    unit.enterContinuousTimeMode()
+    n = description.numberOfContinuousStates
+    x0, nominals, state, rates = (np.zeros(n) for _ in range(4))
+    pointer = {id(a): a.ctypes.data_as(POINTER(c_double)) for a in (x0, nominals, state, rates)}
+    unit.getContinuousStates(pointer[id(x0)], n)
+    unit.getNominalsOfContinuousStates(pointer[id(nominals)], n)
+
+    def set_state(t: float, x: np.ndarray) -> None:
+        unit.setTime(t)
+        state[:] = x
+        unit.setContinuousStates(pointer[id(state)], n)
+
+    def derivatives(t: float, x: np.ndarray) -> np.ndarray:
+        set_state(t, x)
+        unit.getDerivatives(pointer[id(rates)], n)
+        return rates.copy()
+
+    grid = np.linspace(0.0, STOP, 501)
+    solution = solve_ivp(derivatives, (0.0, STOP), x0, method="RK45", t_eval=grid,
+                         rtol=tolerance, atol=tolerance * nominals)  # fmt: skip
+    tip_v = []
+    for t, x in zip(solution.t, solution.y.T, strict=True):
+        set_state(t, x)
+        tip_v.append(unit.getReal([tip])[0])
+    cpu = time.process_time() - started
+    unit.terminate()
+    unit.freeInstance()
+    if not solution.success or solution.t[-1] < STOP - 1e-9:
+        return (cpu, None, solution.message[:80]), solution.nfev
+    exact = np.interp(solution.t, reference.t, reference.tip_v)
+    return (cpu, float(np.max(np.abs(np.array(tip_v) - exact))), ""), solution.nfev
+
+
 def unit(key: str, field: str) -> str:
     """The unit of Kane's spin-up of formulation ``key`` with the axial field ``field``."""
     modes = Modes(inplane=4, axial=axial_modes_for(key), axial_field=field)
@@ -82,9 +140,10 @@ def main() -> None:
         cs = run(shipped, "CoSimulation", reference)
         me = run(exchange, "ModelExchange", reference)
         stiff = run(shipped, "ModelExchange", reference) if formulation.has_axial_field else None
+        explicit, evaluations = explicit_run(exchange, reference)
         tolerance = float(fmpy.read_model_description(exchange).defaultExperiment.tolerance)
         form = "quasi-static axial field" if formulation.has_axial_field else "no axial field"
-        rows.append((key, form, tolerance, cs, me, stiff))
+        rows.append((key, form, tolerance, cs, me, stiff, explicit, evaluations))
         print(rows[-1], flush=True)
 
     lines = [
@@ -93,18 +152,21 @@ def main() -> None:
         "Written by `benchmarks/model_exchange.py` (see its docstring for the case): Kane's "
         "spin-up, 30 s, FMPy's default options; errors of tip.v against the converged "
         "reference. CS: the unit as shipped (axial field as states); ME: the Model Exchange "
-        "form (its DefaultExperiment tolerance given); last column: the shipped unit's own "
-        "Model Exchange interface (stiff axial states).",
+        "form (its DefaultExperiment tolerance given), under CVode and under SciPy's RK45 "
+        "(f: right-hand sides); last column: the shipped unit's own Model Exchange "
+        "interface (stiff axial states) under CVode.",
         "",
         "| formulation | ME form | ME tolerance | CS CPU (s) | CS error (m) | ME CPU (s) "
-        "| ME error (m) | ME / CS CPU | stiff form in ME: CPU (s), error (m) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| ME error (m) | ME / CS CPU | ME form, RK45: CPU (s), error (m), f "
+        "| stiff form in ME: CPU (s), error (m) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for key, form, tolerance, cs, me, stiff in rows:
+    for key, form, tolerance, cs, me, stiff, explicit, evaluations in rows:
         ratio = f"{me[0] / cs[0]:.1f}" if me[1] is not None and cs[1] is not None else "–"
         other = "same unit" if stiff is None else f"{stiff[0]:.3f}, {error_text(stiff)}"
+        rk45 = f"{explicit[0]:.2f}, {error_text(explicit)}, {evaluations}"
         lines.append(f"| {key} | {form} | {tolerance:g} | {cs[0]:.3f} | {error_text(cs)} | "
-                     f"{me[0]:.3f} | {error_text(me)} | {ratio} | {other} |")  # fmt: skip
+                     f"{me[0]:.3f} | {error_text(me)} | {ratio} | {rk45} | {other} |")  # fmt: skip
     (RESULTS_DIR / "model_exchange.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
