@@ -61,7 +61,9 @@ def run(path: str, fmi_type: str, reference) -> Run:
         try:
             result = fmpy.simulate_fmu(path, stop_time=STOP, fmi_type=fmi_type, output=["tip.v"])
         except Exception as failure:  # FMPy raises plain Exceptions
-            return time.process_time() - started, None, str(failure).splitlines()[0][:80]
+            # CVode's message ends with what went wrong (after the file it was raised in)
+            why = str(failure).splitlines()[0].rsplit(": ", 1)[-1]
+            return time.process_time() - started, None, why[:80]
         best = min(best, time.process_time() - started)
         if result["time"][-1] < STOP - 1e-9:
             return best, None, f"stopped at t = {result['time'][-1]:.3g} s"
