@@ -222,7 +222,7 @@ def straight_line(
     """A model's ``(xdot, y)`` of ``(t, x, u, p)`` as calls of two straight-line SX functions
     with common subexpressions eliminated (the linear solves in ``equations`` must be
     ``symbolicqr``), or ``(None, None)`` when that code has more than
-    :data:`EXPANSION_LIMIT` instructions.
+    :data:`EXPANSION_LIMIT` instructions or cannot be expanded.
 
     Used for condensed axial coordinates: their right-hand side evaluates the mechanics
     twice and differentiates one of them, which as MX costs several times the SX code
@@ -231,10 +231,13 @@ def straight_line(
     if not EXPAND_CONDENSED:
         return None, None
     arguments = [t, x, u, p]
-    functions = [
-        ca.Function(name, arguments, [expression]).expand(name, {"cse": True})
-        for name, expression in zip(("derivatives", "outputs"), equations, strict=True)
-    ]
+    try:
+        functions = [
+            ca.Function(name, arguments, [expression]).expand(name, {"cse": True})
+            for name, expression in zip(("derivatives", "outputs"), equations, strict=True)
+        ]
+    except RuntimeError:  # an operation without an SX form: the MX code stays
+        return None, None
     if sum(f.n_instructions() for f in functions) > EXPANSION_LIMIT:
         return None, None
     xdot, y = (f(*arguments) for f in functions)
