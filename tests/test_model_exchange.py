@@ -12,7 +12,12 @@ import pytest
 
 from fmubeam.fmu import build_fmu
 from fmubeam.fmu.build import generate_unit_sources
-from fmubeam.fmu.defaults import EXACT_MODEL_EXCHANGE_RTOL, RK4_STABLE, largest_eigenvalue
+from fmubeam.fmu.defaults import (
+    EXACT_MODEL_EXCHANGE_RTOL,
+    RK4_STABLE,
+    largest_eigenvalue,
+    model_exchange_rtol,
+)
 from fmubeam.model.assembly import build_model
 from fmubeam.model.formulations.base import REGISTRY
 from fmubeam.model.hub import HubMotion
@@ -55,13 +60,13 @@ def test_exact_units_without_axial_states_carry_the_tolerance_an_importer_needs(
     formulations'); units with stiff axial states keep the solver's default (their
     Co-Simulation runs unchanged), and so do the truncated formulations."""
 
-    def tolerance(model) -> float:
-        text = generate_unit_sources(model).model_description
-        return float(re.search(r'DefaultExperiment[^>]*tolerance="([^"]*)"', text).group(1))
-
-    assert tolerance(spinup_model("exact", "quasi_static")) == EXACT_MODEL_EXCHANGE_RTOL
-    assert tolerance(spinup_model("exact", "dynamic")) == 1e-6
-    assert tolerance(kane_model("quasi_static")) == 1e-6
+    exchange = spinup_model("exact", "quasi_static")
+    text = generate_unit_sources(exchange).model_description
+    default_experiment = re.search(r'DefaultExperiment[^>]*tolerance="([^"]*)"', text)
+    assert float(default_experiment.group(1)) == EXACT_MODEL_EXCHANGE_RTOL
+    assert 'name="solver.rtol"' in text and model_exchange_rtol(exchange) is not None
+    assert model_exchange_rtol(spinup_model("exact", "dynamic")) is None
+    assert model_exchange_rtol(kane_model("quasi_static")) is None
 
 
 def errors_under_fmpy_defaults(path, unit_for_co_simulation=None) -> dict[str, float]:
@@ -123,3 +128,27 @@ def test_the_model_exchange_form_of_a_scene_has_no_axial_states() -> None:
         assert shipped.summary.axial_field == "dynamic"
         assert exchange.summary.axial_field == "quasi_static"
         assert len(exchange.states) == len(shipped.states) - 2 * shipped.summary.axial
+
+
+def test_the_straight_line_condensed_equations_are_the_mx_ones(monkeypatch) -> None:
+    """The condensed right-hand side and outputs expanded to SX (symbolic QR) give the MX
+    code's values (QR with pivoting) at a deflected, spinning state, to rounding."""
+    import casadi as ca
+
+    from fmubeam.model import point_assembly
+
+    def evaluate(model) -> np.ndarray:
+        f = ca.Function("f", [model.t, model.x, model.u, model.p], [model.xdot, model.y])
+        x = [0.05 / (1 + i) for i in range(len(model.states))]
+        p = [v.start for v in model.parameters]
+        return np.concatenate([np.ravel(np.asarray(r)) for r in f(12.0, x, [], p)])
+
+    straight = spinup_model("exact", "quasi_static")
+    monkeypatch.setattr(point_assembly, "EXPAND_CONDENSED", False)
+    mx = spinup_model("exact", "quasi_static")
+    arguments = [straight.t, straight.x, straight.u, straight.p]
+    assert ca.Function("f", arguments, [straight.xdot]).n_instructions() < 10  # one SX call
+    arguments = [mx.t, mx.x, mx.u, mx.p]
+    assert ca.Function("f", arguments, [mx.xdot]).n_instructions() > 10  # the MX graph
+    expected = evaluate(mx)
+    np.testing.assert_allclose(evaluate(straight), expected, rtol=1e-9, atol=1e-12)
