@@ -221,9 +221,9 @@ def generate_unit_sources(
     if exchange_rtol is not None and settings.rtol is None:
         settings = SolverSettings(rtol=exchange_rtol).updated(settings)
         note += (
-            f" Default tolerance {exchange_rtol:g} (solver.rtol and the DefaultExperiment's):"
-            " an importer's solver at 1e-6 would be 1e-4 m off on a 30 s spin-up, thirty times"
-            " the model's own error."
+            f" Default tolerance {exchange_rtol:g} (solver.rtol and the DefaultExperiment's),"
+            " for an importer's solver: at 1e-6 CVode was measured 1e-4 m off on Kane's 30 s"
+            " spin-up, thirty times the model's own error with 4 bending functions."
         )
     variables = unit_variables(model, settings)
     groups = fmi3.fmi3_variables(variables) if fmi_version == 3 else []
