@@ -231,6 +231,8 @@ def declare_symbols(request: Request) -> tuple[BeamSymbols, _Parameters]:
         tip=tip,
         damping=damping,
         mount=mount,
+        qt=ca.SX.sym("qt", request.modes.torsion),
+        qdt=ca.SX.sym("qdt", request.modes.torsion),
     )
     return symbols, parameters
 
@@ -377,6 +379,7 @@ def output_expressions(
         alpha3=hub_alpha[2],
         parameters=symbols.parameters,
         hub_omega3=hub_omega[2],
+        twist=energies.tip_angles[2] if request.modes.torsion else None,
     )
     return output_candidates(spec, hub, request.modes, parts)
 

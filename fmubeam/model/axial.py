@@ -86,14 +86,14 @@ class AutoBasis(AxialBasis):
 
         ``pointwise``: the strain basis exists for this strain; it is then the default (no
         membrane locking), the rod modes otherwise. The strain basis carries a tip body,
-        damping or a mount (``appended``) only with the exact kinematics: the complete modal
-        basis is taken instead; a tip mass's tension (``loaded``) needs a strain at the tip,
+        damping, a mount or torsion (``appended``) only with the exact kinematics: the
+        complete modal basis is taken instead; a tip mass's tension (``loaded``) needs a strain at the tip,
         which the rod modes cannot give: again the complete basis.
         """
         if pointwise and (strain == "exact" or not appended):
             return STRAIN, None
         if pointwise:
-            return COMPLETE, "the strain basis carries no tip body, damping or mount"
+            return COMPLETE, "the strain basis carries no tip body, damping, mount or torsion"
         if loaded:
             return COMPLETE, "a tip mass's tension needs a strain at the tip"
         return ROD, None

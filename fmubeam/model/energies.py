@@ -8,6 +8,17 @@ a_O enters as the potential ∫ρ a_O·p dx, which is exactly what the translati
 contributes to Lagrange's equations. The tip angles are those of the tangent
 (1 + u', v', w') at the tip, the dissipation function that of the bending curvatures
 v'' and w'' (the curvatures of the bending energy).
+
+Torsion (``Modes.torsion`` = N, a beam with GJ and ρI_p; :func:`twist_energies`) is the
+same for every formulation here: a linear twist field φ = Σ φᵢ(ξ) q_φᵢ in the functions of
+``exact`` (:func:`fmubeam.model.twist.twist_field`: the clamped-free shaft modes, the last
+two the static twists ξ − ξ²/2 and ξ with a body at the tip), the strain energy ½∫GJ φ'² dx,
+the section's rotary inertia ½∫ρI_p (ω₁ + φ̇)² dx about the undeformed axis (ω₁ the hub
+rate about it), and the tip body turned by φ(L) about the tip tangent (its third tip
+angle), so the body's offset and inertia couple bending and twist. Left out: every
+geometric coupling of twist and bending in the beam itself (the curvatures of a twisted
+section, the turn −∫ψ' sin θ dX of the twist-free frame, the section's spin about its bent
+tangent), all of second order; ``exact`` has them.
 """
 
 from __future__ import annotations
@@ -30,6 +41,7 @@ from fmubeam.model.kinematics import (
 )
 from fmubeam.model.modes import axial_shapes, bending_shapes
 from fmubeam.model.tip import tangent_angles
+from fmubeam.model.twist import carries_a_body, twist_field
 
 
 def beam_fields(spec: Formulation, symbols: BeamSymbols) -> BeamFields:
@@ -130,6 +142,23 @@ def strain_energy(spec: Formulation, symbols: BeamSymbols, fields: BeamFields) -
     return U
 
 
+def twist_energies(symbols: BeamSymbols) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(T, U, φ(L)) of the linear twist field: ½∫ρI_p (ω₁ + φ̇)² dx, ½∫GJ φ'² dx and the
+    tip twist, for the twist coordinates ``symbols.qt``."""
+    count = symbols.qt.numel()
+    p, quad = symbols.parameters, symbols.quadrature
+    field = twist_field(count, quad.xi, carries_a_body(symbols.beam.tip))
+    inertia = ca.DM(field.table.T @ (quad.w[:, None] * field.table))
+    stiffness = ca.DM(field.slope.T @ (quad.w[:, None] * field.slope))
+    mean = ca.DM(field.table.T @ quad.w)
+    qt, qdt, spin = symbols.qt, symbols.qdt, symbols.omega[0]
+    kinetic = 0.5 * p["rhoIp"] * p["L"] * (
+        spin**2 + 2 * spin * ca.dot(mean, qdt) + ca.bilin(inertia, qdt, qdt)
+    )
+    strain = 0.5 * p["GJ"] / p["L"] * ca.bilin(stiffness, qt, qt)
+    return kinetic, strain, ca.dot(ca.DM(field.tip), qt)
+
+
 def modal_energies(spec: Formulation, symbols: BeamSymbols) -> BeamEnergies:
     """The energies stage of every formulation built from modal tensors."""
     fields = beam_fields(spec, symbols)
@@ -158,14 +187,21 @@ def modal_energies(spec: Formulation, symbols: BeamSymbols) -> BeamEnergies:
         symbols.tip,
     )
     in_plane, out_of_plane = symbols.qv.numel() > 0, symbols.qw.numel() > 0
+    kinetic = kinetic_energy(spec, symbols, position)
+    strain = strain_energy(spec, symbols, fields)
+    angles = tangent_angles(fields.tip_tangent(), in_plane, out_of_plane)
+    if symbols.qt.numel():  # and the tip section turned by the twist about the tangent
+        twist_kinetic, twist_strain, tip_twist = twist_energies(symbols)
+        kinetic, strain = kinetic + twist_kinetic, strain + twist_strain
+        angles = ca.vertcat(angles, tip_twist)
     return BeamEnergies(
-        kinetic=kinetic_energy(spec, symbols, position),
-        strain=strain_energy(spec, symbols, fields),
+        kinetic=kinetic,
+        strain=strain,
         stiffening=spec.stiffening(context) if spec.stiffening else ca.SX(0),
         translation=translation,
         first_moment=first_moment,
         tip=ca.vertcat(*[tip_value(c) for c in position]),
         tip_axial_offset=(spec.tip_axial_offset(context) if spec.tip_axial_offset else ca.SX(0)),
-        tip_angles=tangent_angles(fields.tip_tangent(), in_plane, out_of_plane),
+        tip_angles=angles,
         dissipation=bending_energy(symbols, fields, rates=True),
     )

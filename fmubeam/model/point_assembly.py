@@ -27,7 +27,7 @@ from fmubeam.model.outputs import OutputParts, output_candidates
 from fmubeam.model.points import PointKinematics
 from fmubeam.model.pointwise import axial_stiffness, point_mechanics, point_outputs
 from fmubeam.model.tip import TipSymbols
-from fmubeam.model.twist import twist_field, twist_terms
+from fmubeam.model.twist import carries_a_body, twist_field, twist_terms
 
 
 def _parameter_values(
@@ -110,9 +110,7 @@ def point_mechanics_of(
     zero = [ca.MX(0)] * 3
     field = None
     if modes.torsion:  # never with a free hub (checked with the request)
-        tip = beam.tip
-        loaded = tip is not None and (tip.mass > 0 or any(tip.inertia))
-        field = twist_field(modes.torsion, kin.rule.xi, loaded)
+        field = twist_field(modes.torsion, kin.rule.xi, carries_a_body(beam.tip))
     if hub.kind == "free":  # Q = (θ, q), ω = θ̇, the applied torque on the hub row
         q, qd, qdd = Q[1:], Qd[1:], Qdd[1:]
         omega, alpha, accel = [zero[0], zero[0], Qd[0]], [zero[0], zero[0], Qdd[0]], zero

@@ -44,7 +44,9 @@ class Request:
         requested = axial_basis(self.modes.axial_basis)
         if not requested.automatic:
             return requested, None
-        appended = any(x is not None for x in (self.beam.tip, self.beam.damping, self.hub.mount))
+        appended = self.modes.torsion > 0 or any(
+            x is not None for x in (self.beam.tip, self.beam.damping, self.hub.mount)
+        )
         loaded = self.beam.tip is not None and self.beam.tip.mass > 0
         strain = self.spec.axial_strain
         return AUTO.choose(strain, strain in KINEMATICS, appended, loaded)

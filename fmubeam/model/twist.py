@@ -43,14 +43,18 @@ def without_rigid_torsion(fields: dict) -> dict:
 
 
 def check_torsion(treatment, modes, beam, free: bool) -> None:
-    """Torsion (``modes.torsion`` > 0) exists in ``exact`` (``treatment.kinematics``) with
-    both bending planes, a beam with GJ and rhoIp, a prescribed hub motion and the axial
+    """Torsion (``modes.torsion`` > 0) exists in ``exact`` and in the modal formulations
+    (no pointwise kinematics other than exact's, ``treatment.kinematics``), with both
+    bending planes, a beam with GJ and rhoIp, a prescribed hub motion and the axial
     coordinates as states."""
     if not modes.torsion:
         return
     problems = []
-    if treatment.kinematics != "exact":
-        problems.append("a formulation other than exact")
+    if treatment.kinematics not in (None, "exact"):
+        problems.append(
+            f"the {treatment.kinematics!r} strain basis (allowed: axial_basis \"auto\", "
+            '"rod" or "complete", or the formulation exact)'
+        )
     if not (modes.inplane and modes.outofplane):
         problems.append("a planar model (allowed: inplane >= 1 and outofplane >= 1)")
     if beam.GJ is None:
@@ -61,6 +65,12 @@ def check_torsion(treatment, modes, beam, free: bool) -> None:
         problems.append('axial_field "quasi_static" (allowed: "auto" or "dynamic")')
     if problems:
         raise ValueError(f"torsion = {modes.torsion} cannot be had with " + "; ".join(problems))
+
+
+def carries_a_body(tip) -> bool:
+    """Whether the twist basis takes the static twists of :func:`twist_field`: a body of
+    some mass or inertia at the tip (``tip``, a TipBody or None)."""
+    return tip is not None and (tip.mass > 0 or any(tip.inertia))
 
 
 def with_twist_states(

@@ -63,7 +63,8 @@ class BeamSymbols:
     the model has no such parameter); ``declare(name)`` adds a parameter of the table.
     ``tip`` holds the parameters of a body at the tip, ``damping`` the Kelvin–Voigt
     retardation time η and ``mount`` the root's position and angles on a bus (None: the
-    model has no such thing).
+    model has no such thing). ``qt`` and ``qdt`` are the twist coordinates and their rates
+    (``Modes.torsion`` of them; empty for a torsionally rigid beam), last in q.
     """
 
     beam: BeamProperties
@@ -84,14 +85,16 @@ class BeamSymbols:
     tip: TipSymbols | None = None
     damping: ca.SX | None = None
     mount: tuple[ca.SX, ca.SX] | None = None  # (position, angles)
+    qt: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
+    qdt: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
 
     @property
     def q(self) -> ca.SX:
-        return ca.vertcat(self.qa, self.qv, self.qw)
+        return ca.vertcat(self.qa, self.qv, self.qw, self.qt)
 
     @property
     def qd(self) -> ca.SX:
-        return ca.vertcat(self.qda, self.qdv, self.qdw)
+        return ca.vertcat(self.qda, self.qdv, self.qdw, self.qdt)
 
     @property
     def omega_symbols(self) -> ca.SX:
