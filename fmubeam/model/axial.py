@@ -87,8 +87,8 @@ class AutoBasis(AxialBasis):
         ``pointwise``: the strain basis exists for this strain; it is then the default (no
         membrane locking), the rod modes otherwise. The strain basis carries a tip body,
         damping, a mount or torsion (``appended``) only with the exact kinematics: the
-        complete modal basis is taken instead; a tip mass's tension (``loaded``) needs a strain at the tip,
-        which the rod modes cannot give: again the complete basis.
+        complete modal basis is taken instead; a tip mass's tension (``loaded``) needs a
+        strain at the tip, which the rod modes cannot give: again the complete basis.
         """
         if pointwise and (strain == "exact" or not appended):
             return STRAIN, None

@@ -152,9 +152,8 @@ def twist_energies(symbols: BeamSymbols) -> tuple[ca.SX, ca.SX, ca.SX]:
     stiffness = ca.DM(field.slope.T @ (quad.w[:, None] * field.slope))
     mean = ca.DM(field.table.T @ quad.w)
     qt, qdt, spin = symbols.qt, symbols.qdt, symbols.omega[0]
-    kinetic = 0.5 * p["rhoIp"] * p["L"] * (
-        spin**2 + 2 * spin * ca.dot(mean, qdt) + ca.bilin(inertia, qdt, qdt)
-    )
+    rate_square = spin**2 + 2 * spin * ca.dot(mean, qdt) + ca.bilin(inertia, qdt, qdt)
+    kinetic = 0.5 * p["rhoIp"] * p["L"] * rate_square
     strain = 0.5 * p["GJ"] / p["L"] * ca.bilin(stiffness, qt, qt)
     return kinetic, strain, ca.dot(ca.DM(field.tip), qt)
 

@@ -52,7 +52,7 @@ def check_torsion(treatment, modes, beam, free: bool) -> None:
     problems = []
     if treatment.kinematics not in (None, "exact"):
         problems.append(
-            f"the {treatment.kinematics!r} strain basis (allowed: axial_basis \"auto\", "
+            f'the {treatment.kinematics!r} strain basis (allowed: axial_basis "auto", '
             '"rod" or "complete", or the formulation exact)'
         )
     if not (modes.inplane and modes.outofplane):
