@@ -14,11 +14,15 @@ same for every formulation here: a linear twist field φ = Σ φᵢ(ξ) q_φᵢ 
 ``exact`` (:func:`fmubeam.model.twist.twist_field`: the clamped-free shaft modes, the last
 two the static twists ξ − ξ²/2 and ξ with a body at the tip), the strain energy ½∫GJ φ'² dx,
 the section's rotary inertia ½∫ρI_p (ω₁ + φ̇)² dx about the undeformed axis (ω₁ the hub
-rate about it), and the tip body turned by φ(L) about the tip tangent (its third tip
-angle), so the body's offset and inertia couple bending and twist. Left out: every
-geometric coupling of twist and bending in the beam itself (the curvatures of a twisted
-section, the turn −∫ψ' sin θ dX of the twist-free frame, the section's spin about its bent
-tangent), all of second order; ``exact`` has them.
+rate about it), and the tip body turned about the tip tangent by χ(L) + φ(L) (its third
+tip angle, and ``tip.twist``): the elastic twist and χ(L) = −∫₀ᴸ v'' w' dx, the turn of a
+torsionally rigid section from the tangent's twist-free frame Rz(ψ)Ry(−θ) (:func:`rigid_turn`,
+``exact``'s −∫ψ' sin θ dX to second order), so the body's offset and inertia couple bending
+and twist, and a moment about the tangent reaches the bending through the bent axis.
+Left out: every other geometric coupling of twist and bending in the beam itself (the
+curvatures of a twisted section, the turn χ along the span, the section's spin about its
+bent tangent), all of second order; ``exact`` has them. Without torsion the modal models
+are unchanged (no χ).
 """
 
 from __future__ import annotations
@@ -158,6 +162,14 @@ def twist_energies(symbols: BeamSymbols) -> tuple[ca.SX, ca.SX, ca.SX]:
     return kinetic, strain, ca.dot(ca.DM(field.tip), qt)
 
 
+def rigid_turn(fields: BeamFields, quad, L: ca.SX) -> ca.SX:
+    """χ(L) = −∫₀ᴸ v'' w' dx: the turn about the tangent of a torsionally rigid tip section
+    from the tangent's twist-free frame (−∫ψ' sin θ dX of ``exact`` to second order)."""
+    v_curvature, _ = fields.curvatures()
+    _, w_slope = fields.transverse_slopes()
+    return -L * integrate_product(v_curvature, w_slope, quad)
+
+
 def modal_energies(spec: Formulation, symbols: BeamSymbols) -> BeamEnergies:
     """The energies stage of every formulation built from modal tensors."""
     fields = beam_fields(spec, symbols)
@@ -192,7 +204,7 @@ def modal_energies(spec: Formulation, symbols: BeamSymbols) -> BeamEnergies:
     if symbols.qt.numel():  # and the tip section turned by the twist about the tangent
         twist_kinetic, twist_strain, tip_twist = twist_energies(symbols)
         kinetic, strain = kinetic + twist_kinetic, strain + twist_strain
-        angles = ca.vertcat(angles, tip_twist)
+        angles = ca.vertcat(angles, rigid_turn(fields, quad, p["L"]) + tip_twist)
     return BeamEnergies(
         kinetic=kinetic,
         strain=strain,
