@@ -57,6 +57,12 @@ class ArrayDesign:
     Kelvin–Voigt, with ``damping_ratio`` of critical at the array's first bending
     frequency (clamped, at rest, with its panel). Both arrays share one model: the −y
     array is the +y one with its mount's start values turned (:meth:`mount_values`).
+
+    ``panel_height`` [m] puts the panel's centre off the boom's axis, out of the plane of
+    spin (the bus's z for both arrays); ``GJ`` [N·m²] and ``rhoIp`` [kg·m] with
+    ``twist_modes`` > 0 give the boom linear torsion modes (``Modes.torsion``), so the
+    panel's moment about the boom's axis twists it; without them the boom is torsionally
+    rigid, as before.
     """
 
     formulation: str = "vigneron"
@@ -68,9 +74,18 @@ class ArrayDesign:
     panel_inertia: tuple[float, float, float] = (1.0, 3.0, 2.0)
     damping_ratio: float = 0.005
     root: float = 1.0
+    panel_height: float = 0.0
+    GJ: float | None = None
+    rhoIp: float | None = None
+    twist_modes: int = 0
 
     def panel(self) -> TipBody:
-        return TipBody(self.panel_mass, (self.panel_offset, 0.0, 0.0), self.panel_inertia)
+        offset = (self.panel_offset, 0.0, self.panel_height)
+        return TipBody(self.panel_mass, offset, self.panel_inertia)
+
+    def outputs(self) -> tuple[str, ...]:
+        """The array unit's outputs: :data:`ARRAY_OUTPUTS`, and ``tip.twist`` with torsion."""
+        return (*ARRAY_OUTPUTS, "tip.twist") if self.twist_modes else ARRAY_OUTPUTS
 
     def first_frequency(self) -> float:
         """The first bending frequency (rad/s) of the undamped array clamped at rest."""
@@ -89,24 +104,33 @@ class ArrayDesign:
     def rigid_inertia(self) -> np.ndarray:
         """Diagonal inertia (bus axes, about the bus's reference point) of one undeformed
         array on the ±y side: the beam from y = r to r + L, the panel's mass at
-        y = r + L + e and its own inertia (J₁ along the beam = bus y, J₂ across in the plane
-        of spin = bus x, J₃ = bus z)."""
+        y = r + L + e and z = h (``panel_height``) and its own inertia (J₁ along the beam =
+        bus y, J₂ across in the plane of spin = bus x, J₃ = bus z); the products of inertia
+        m (r + L + e) h of a panel off the axis cancel between the two sides."""
         properties = preset(self.beam)
-        r, length = self.root, properties.L
+        r, length, h = self.root, properties.L, self.panel_height
         beam = properties.rhoA * ((r + length) ** 3 - r**3) / 3
         panel = self.panel_mass * (r + length + self.panel_offset) ** 2
         along, across, out = self.panel_inertia
-        return np.array([beam + panel + across, along, beam + panel + out])
+        height = self.panel_mass * h**2
+        return np.array([beam + panel + across + height, along + height, beam + panel + out])
 
 
 def _array_model(design: ArrayDesign, damping: Damping) -> Model:
     mount = Mount(position=(0.0, design.root, 0.0), angles=(0.0, 0.0, math.pi / 2))
+    beam = preset(design.beam)
+    if design.twist_modes:
+        beam = beam.with_values(GJ=design.GJ, rhoIp=design.rhoIp)
     return build_model(
         design.formulation,
-        design.beam,
+        beam,
         HubMotion(kind="input3d"),
-        Modes(inplane=design.inplane_modes, outofplane=design.outofplane_modes),
-        outputs=ARRAY_OUTPUTS,
+        Modes(
+            inplane=design.inplane_modes,
+            outofplane=design.outofplane_modes,
+            torsion=design.twist_modes,
+        ),
+        outputs=design.outputs(),
         tip=design.panel(),
         damping=damping,
         mount=mount,
