@@ -4,14 +4,16 @@ A system (an .ssp file, or ``slew``, ``slew-monolithic``, ``spinup``) writes its
 (``result.csv``) and a figure (``cosim.png``, or ``--format svg|pdf``); a pointing study
 (``slew3d``, ``jitter``) also runs its monolithic and rigid counterparts and writes
 ``result.csv``, ``monolithic.csv``, ``rigid.csv``, ``<study>.png``, ``report.md`` and the
-SSP file. Every CSV header names its unit (``bus.bus.theta [rad]``, from the units'
-descriptions). Progress (a bar on a terminal, plain lines in a log) and errors go to
-stderr. When a unit fails, what was computed up to then is
-written all the same, with the reason (``failure.txt``, or in the report), and the exit
-code is 1. After the run the coupled loop is linearised along it
+SSP file; with ``--torsion`` a pointing study instead runs with its panels off the booms'
+axes, torsion off and on (:mod:`fmubeam.studies.spacecraft.torsion`), and writes
+``torsion_off.csv``, ``torsion_on.csv``, ``torsion.png`` and ``torsion.md``. Every CSV
+header names its unit (``bus.bus.theta [rad]``, from the units' descriptions). Progress (a
+bar on a terminal, plain lines in a log) and errors go to stderr. When a unit fails, what
+was computed up to then is written all the same, with the reason (``failure.txt``, or in
+the report), and the exit code is 1. After the run the coupled loop is linearised along it
 (:mod:`fmubeam.studies.cosim.stability`): a step outside the stable region of the method
-used gets a warning naming the largest stable step. The coupling used is printed (a
-system whose units cannot save their state falls back from iterative to Jacobi).
+used gets a warning naming the largest stable step. The coupling used is printed (a system
+whose units cannot save their state falls back from iterative to Jacobi).
 """
 
 from __future__ import annotations
@@ -91,6 +93,12 @@ def arguments(parser: argparse.ArgumentParser) -> None:
         "default)",
     )
     parser.add_argument(
+        "--torsion",
+        action="store_true",
+        help="pointing studies: run with the panels 0.5 m off the booms' axes, the booms "
+        "torsionally rigid and with torsion (GJ = EI/10), and compare (monolithic units)",
+    )
+    parser.add_argument(
         "-o",
         "--output",
         default=str(default_output("cosim")),
@@ -135,6 +143,31 @@ def _check_stability(system, result, coupling: tuple[str, str, float], say) -> N
         say(f"{system.name}: the coupled loop is stable at {step:g} s (linearised along the run)")
     else:  # shown even with -q
         print(f"fmubeam cosim: warning: {system.name}: {message}", file=sys.stderr, flush=True)
+
+
+def _run_torsion(args: argparse.Namespace) -> int:
+    from fmubeam.studies.spacecraft.torsion import run_torsion_comparison
+
+    progress = Progress(enabled=not quiet(args), what=f"cosim {args.system} --torsion")
+    try:
+        outcome = run_torsion_comparison(
+            args.system,
+            args.output,
+            progress=progress,
+            stop_time=args.stop_time,
+            figure_format=args.format,
+        )
+    finally:
+        progress.done()
+    for path in outcome.files:
+        print(f"wrote {path}")
+    for label, figures in outcome.figures.items():
+        print(f"{label}: " + ", ".join(f"{k} {v:.4g}" for k, v in figures.items()))
+    print(f"largest difference of the pointing error: {outcome.difference:.3g} rad")
+    for label, run in outcome.runs.items():
+        if run.failure:
+            error("cosim", f"{args.system}: the {label} run failed: {run.failure}")
+    return EXIT_RUNS_FAILED if outcome.failed else EXIT_OK
 
 
 def _run_study(args: argparse.Namespace, say) -> int:
@@ -204,8 +237,14 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     output = output_folder(args.output)
     output.mkdir(parents=True, exist_ok=True)
+    if args.torsion and str(args.system) not in _studies():
+        error(
+            "cosim",
+            f"--torsion needs a pointing study ({', '.join(_studies())}), got {args.system}",
+        )
+        return EXIT_USAGE
     if str(args.system) in _studies():
-        return _run_study(args, say)
+        return _run_torsion(args) if args.torsion else _run_study(args, say)
     if str(args.system) in BUILT_IN_SYSTEMS:
         say(f"{args.system}: building the units (cached ones are reused)")
         system = built_in_system(args.system)

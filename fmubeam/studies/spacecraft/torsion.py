@@ -60,7 +60,7 @@ def torsion_designs(
     GJ: float | None = None,
     rhoIp: float | None = None,
     height: float = PANEL_HEIGHT,
-    twist_modes: int = 4,
+    twist_modes: int = 1,
 ) -> dict[str, CraftDesign]:
     """The craft with its panels ``height`` m off the booms' axes, by :data:`TORSION_RUNS`:
     the booms torsionally rigid, and with ``twist_modes`` torsion modes (``GJ``, ``rhoIp``;
@@ -114,7 +114,7 @@ def run_torsion_comparison(
     GJ: float | None = None,
     rhoIp: float | None = None,
     height: float = PANEL_HEIGHT,
-    twist_modes: int = 4,
+    twist_modes: int = 1,
     design: CraftDesign | None = None,
     cache_dir: str | os.PathLike | None = None,
     progress: Progress = quiet,
