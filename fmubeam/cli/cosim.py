@@ -6,7 +6,8 @@ A system (an .ssp file, or ``slew``, ``slew-monolithic``, ``spinup``) writes its
 ``result.csv``, ``monolithic.csv``, ``rigid.csv``, ``<study>.png``, ``report.md`` and the
 SSP file; with ``--torsion`` a pointing study instead runs with its panels off the booms'
 axes, torsion off and on (:mod:`fmubeam.studies.spacecraft.torsion`), and writes
-``torsion_off.csv``, ``torsion_on.csv``, ``torsion.png`` and ``torsion.md``. Every CSV
+``rigid.csv``, ``torsion_off.csv``, ``torsion_on.csv``, ``torsion.png`` and
+``torsion.md``. Every CSV
 header names its unit (``bus.bus.theta [rad]``, from the units' descriptions). Progress (a
 bar on a terminal, plain lines in a log) and errors go to stderr. When a unit fails, what
 was computed up to then is written all the same, with the reason (``failure.txt``, or in
@@ -163,7 +164,12 @@ def _run_torsion(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
     for label, figures in outcome.figures.items():
         print(f"{label}: " + ", ".join(f"{k} {v:.4g}" for k, v in figures.items()))
-    print(f"largest difference of the pointing error: {outcome.difference:.3g} rad")
+    print(
+        f"largest difference of the pointing error: torsion on - off {outcome.difference:.3g} "
+        f"rad, torsion off - rigid {outcome.flexibility:.3g} rad (ratio "
+        f"{outcome.difference / outcome.flexibility:.3g}; added compliance c = "
+        f"{outcome.compliance:.3g})"
+    )
     for label, run in outcome.runs.items():
         if run.failure:
             error("cosim", f"{args.system}: the {label} run failed: {run.failure}")
