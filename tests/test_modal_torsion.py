@@ -166,3 +166,33 @@ def test_kane_spin_up_with_a_panel_off_the_axis_against_the_converged_rod(torsio
     assert errors[0][0] == pytest.approx(peak)
     assert errors[4][0] < 0.1 * peak  # the twist itself: within a tenth of its peak
     assert errors[4][1] < errors[0][1]  # and the in-plane deflection nearer
+
+
+@pytest.mark.slow
+def test_slew3d_with_twisting_booms_changes_the_pointing_error_by_the_added_compliance(
+    tmp_path,
+) -> None:
+    """slew3d with the panels 0.5 m off the booms' axes (monolithic units). Each panel,
+    accelerated across the axis by a = R α (R its distance from the bus's centre, α the
+    bus's angular acceleration about z), twists its boom by about φ = m a h L / GJ (up to
+    twice that as the acceleration comes on at once) and moves across by h φ: beside the
+    bending m a L³ / 3EI, the twist adds c = 3 EI h² / (GJ L²) = 0.075 to the panel's
+    lateral compliance, so the pointing error changes by about c times what the booms'
+    bending changes it from the rigid craft's (measured 0.085; factor 2 asked). With GJ a
+    hundred times larger the change shrinks with c (to within 1/30 asked)."""
+    from fmubeam.studies.cosim import read_csv
+    from fmubeam.studies.spacecraft.torsion import open_section, run_torsion_comparison
+
+    outcome = run_torsion_comparison("slew3d", tmp_path / "open")
+    assert not outcome.failed
+    assert 0.5 < (outcome.difference / outcome.flexibility) / outcome.compliance < 2.0
+    array = outcome.study.design.array
+    off = read_csv(tmp_path / "open" / "torsion_off.csv")
+    on = read_csv(tmp_path / "open" / "torsion_on.csv")
+    reach = array.root + KANE.L + array.panel_offset
+    alpha = float(np.max(np.abs(off["bus.bus.alpha[3]"])))
+    estimate = array.panel_mass * reach * alpha * array.panel_height * KANE.L / array.GJ
+    twist = max(float(np.max(np.abs(on[n]))) for n in on.dtype.names if n.endswith("tip.twist"))
+    assert 0.5 * estimate < twist < 2.0 * estimate
+    stiff = run_torsion_comparison("slew3d", tmp_path / "stiff", GJ=100 * open_section()[0])
+    assert stiff.difference < outcome.difference / 30

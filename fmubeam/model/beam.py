@@ -87,8 +87,8 @@ class BeamProperties:
     ``EI`` is the in-plane (chordwise, v) bending stiffness EI_z; ``EI_w`` the out-of-plane
     (flapwise, w) stiffness EI_y, equal to ``EI`` unless given. ``GJ`` [N·m²] the
     torsional stiffness and ``rhoIp`` [kg·m] the torsional inertia per unit length, both
-    or neither: None leaves the beam torsionally rigid (only ``exact`` models torsion,
-    with ``Modes.torsion`` twist functions).
+    or neither: None leaves the beam torsionally rigid (torsion takes ``Modes.torsion``
+    twist functions: exact in ``exact``, linear modes in the modal formulations).
     """
 
     L: float

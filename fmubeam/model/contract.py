@@ -155,7 +155,7 @@ class BeamSummary:
     tip: object | None = None  # the TipBody at the free end (fmubeam.model.tip), if any
     damping: object | None = None  # the beam's Damping (fmubeam.model.beam), if any
     mount: object | None = None  # the Mount on a bus (fmubeam.model.mount), if any
-    torsion: int = 0  # twist functions (exact only); 0: torsionally rigid
+    torsion: int = 0  # twist functions; 0: torsionally rigid
 
 
 @dataclass(frozen=True, eq=False)

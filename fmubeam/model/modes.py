@@ -178,8 +178,8 @@ class Modes:
 
     ``axial`` is ignored by formulations without an axial coordinate; ``outofplane = 0``
     gives a planar model (no w, no out-of-plane loads); ``torsion`` twist functions
-    (``exact`` only, with both bending planes and a beam with ``GJ``; 0: torsionally
-    rigid). ``axial_basis`` and
+    (with both bending planes and a beam with ``GJ``: exact in ``exact``, linear modes in
+    the modal formulations; 0: torsionally rigid). ``axial_basis`` and
     ``axial_field`` say how the axial field is discretised and whether its coordinates are
     states (registered in :mod:`fmubeam.model.axial`; "auto" picks, per formulation,
     what :func:`fmubeam.model.pointwise.axial_treatment` documents).

@@ -8,8 +8,9 @@ tip section's axes are the columns of
 
     C(ψ, θ) = Rz(ψ) · Ry(−θ),    C e_x = (cos θ cos ψ, cos θ sin ψ, sin θ) = the tangent,
 
-the beam torsionally rigid (only ``exact`` has torsion, opt-in: then the third angle below
-is χ + φ with the elastic twist φ, :mod:`fmubeam.model.twist`). The twist-free frame C
+the beam torsionally rigid (torsion is opt-in: then the third angle below is χ + φ with
+the elastic twist φ, :mod:`fmubeam.model.twist` for ``exact``, the linear twist of
+:func:`fmubeam.model.energies.twist_energies` for the modal formulations). The twist-free frame C
 turns about the tangent at the rate ψ' sin θ along a bent axis, a torsionally rigid section
 does not: a formulation whose tip angles hold a third one, χ = −∫ψ' sin θ dX (``exact``),
 carries the body in the section C·Rx(χ), its angular velocity gaining χ̇ about the tangent.

@@ -8,6 +8,10 @@ the hub-frame component a₁ of the origin's inertial acceleration) this is
 U_NL = ½∫[∫ₓᴸ p dζ](v'² + w'²) dx (Eqs. 43, 50). Linear in the coordinates, depending on
 the hub velocities and accelerations; the hub does not feel it. A body of mass M at the
 tip adds M p/ρ at its axial position R + L + e₁ to the load along the whole beam.
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies`, the tip body kept to second order; the
+axial load from the hub motion does not act on the twist.
 """
 
 from __future__ import annotations

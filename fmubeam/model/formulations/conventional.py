@@ -5,6 +5,11 @@ uses the linear axial strain ε = u'. Because the kinetic energy of Eq. (17) is 
 but the transverse displacements never feed the axial strain, no term stiffens the beam:
 the centrifugal softening Ω²∫ρv² remains and the in-plane tip deflection diverges once the
 spin passes the first bending frequency, the failure Kane, Ryan and Banerjee exposed.
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies`; here exact for the twist itself (the model
+is linear, the tip body kept to second order), with no twist–bending coupling but the
+body's.
 """
 
 from .base import Formulation, register

@@ -16,6 +16,10 @@ stiff, which Radau IIA handles at less cost than condensing them (``axial_field 
 "quasi_static"``, :mod:`fmubeam.model.condensation`: not stiff, but each right-hand side
 then solves for them; ``benchmarks/cured_cost.py``). What remains is the strain measure's
 own error (the moderate strain and the curvature v''), measured in ``docs/accuracy.md``.
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies` with the tip body untruncated; the strain
+basis carries none, so ``auto`` takes the complete modal axial basis with torsion.
 """
 
 from .base import Formulation, register

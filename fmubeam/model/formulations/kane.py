@@ -6,6 +6,12 @@ displacement is u = s − ½∫₀ˣ(v'² + w'²) dx and the axial strain energy
 U_P = ½∫EA s'² (Eq. 6). The foreshortening enters the kinetic energy only; Kane's
 linearisation keeps T to second order in the elastic coordinates, so the equations are
 linear in q and the stiffening appears as the linear term −Ω²∫ρ(R + x)u_f.
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies`, the tip body kept to second order with the
+rest of T: the twist and its coupling to bending through the body are linear, the
+span's own twist–bending coupling is left out (measured against the 3D rod in
+``tests/test_modal_torsion.py``).
 """
 
 from .base import Formulation, register

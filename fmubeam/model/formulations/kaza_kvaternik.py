@@ -5,6 +5,10 @@ energy of Eq. (28) is kept to third order (its fourth-order terms dropped) and t
 strain is ε = u_s' + ½u_s'² (Eq. 32), the strain energy kept to third order as well, so
 the equations are nonlinear (second order in the coordinates) and, with the axial field,
 stiff.
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies`, the tip body kept to third order with the
+rest of T; the span's own twist–bending coupling is left out.
 """
 
 from .base import Formulation, register

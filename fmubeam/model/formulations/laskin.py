@@ -17,6 +17,10 @@ M/(ρA L)).
 The output ``tip.u`` is the axial displacement of the tip, u_t(L) + u_qs(L) − u_f(L): the
 coordinates are the stretch of the axis, and the foreshortening u_f = ½∫(v'² + w'²) dx of
 the bent axis is subtracted (:func:`quasi_steady_tip_offset`).
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies`, the tip body kept to second order; the
+quasi-steady axial load does not act on the twist.
 """
 
 from __future__ import annotations

@@ -10,6 +10,10 @@ is steady at the nominal rate, too stiff before. The nominal rate is the paramet
 time, unless it is set itself (a free or input hub has no profile: its start value, the
 scene's Ω_s, holds).
 A body of mass M at the tip adds its steady tension MΩ²(R + L + e₁) along the whole beam.
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies`, the tip body kept to second order; the
+nominal axial load does not act on the twist (no twist–bending coupling but the body's).
 """
 
 from __future__ import annotations

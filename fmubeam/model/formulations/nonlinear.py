@@ -14,6 +14,11 @@ stiff, but dearer with Radau; ``benchmarks/cured_cost.py``). ``axial_basis = "ro
 ``axial_field = "dynamic"`` is the modal model as before (locking, stiff). What remains is
 the curvature v'' (not the exact curvature of the deformed axis), measured in
 ``docs/accuracy.md``.
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies` with the tip body untruncated: the twist
+linear, the span's own twist–bending coupling left out (``exact`` has it); the strain
+basis carries none, so ``auto`` takes the complete modal axial basis with torsion.
 """
 
 from .base import Formulation, register

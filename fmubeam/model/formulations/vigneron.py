@@ -4,6 +4,10 @@ DF-2 with the stretch u_s set to zero (inextensibility): the axial displacement 
 foreshortening alone, u = −u_f, u_f = ½∫₀ˣ(v'² + w'²) (Eqs. 21, 22). The kinetic energy is
 kept to second order (Eq. 29), whose term −Ω²∫ρ(R + x)u_f is the geometric stiffness;
 the strain energy is bending only. Linear equations, no axial coordinate.
+
+Torsion (opt-in, ``Modes.torsion``) is the shared linear twist of
+:func:`fmubeam.model.energies.twist_energies`, the tip body kept to second order with the
+rest of T: linear twist, coupled to bending only through the body.
 """
 
 from .base import Formulation, register

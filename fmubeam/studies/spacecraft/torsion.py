@@ -267,8 +267,8 @@ def write_torsion_report(outcome: TorsionOutcome, path: str | os.PathLike) -> Pa
     ]
     names = {figure: None for figures in outcome.figures.values() for figure in figures}
     for figure in names:
-        row = [f"{outcome.figures.get(label, {}).get(figure, float('nan')):.4g}"
-               for label in TORSION_RUNS]  # fmt: skip
+        values = [outcome.figures.get(label, {}).get(figure) for label in TORSION_RUNS]
+        row = ["–" if value is None else f"{value:.4g}" for value in values]
         lines.append(f"| {figure} | {' | '.join(row)} |")
     lines += [
         "",
