@@ -128,6 +128,23 @@ def test_bad_torsion_requests_name_what_is_allowed() -> None:
     assert request.treatment.basis == "complete"  # auto takes a modal basis for torsion
 
 
+def test_torsion_comparison_refuses_what_it_cannot_run(tmp_path, capsys) -> None:
+    """``--torsion`` needs a pointing study; a twist needs a mode (before any build)."""
+    from fmubeam.cli import EXIT_USAGE, main
+    from fmubeam.studies.spacecraft.craft import CraftDesign
+    from fmubeam.studies.spacecraft.torsion import run_torsion_comparison, torsion_designs
+
+    assert main(["-q", "cosim", "slew", "--torsion", "-o", str(tmp_path)]) == EXIT_USAGE
+    assert "--torsion needs a pointing study (slew3d, jitter)" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="unknown pointing study 'slew'; allowed: slew3d"):
+        run_torsion_comparison("slew", tmp_path)
+    with pytest.raises(ValueError, match="at least one twist mode"):
+        torsion_designs(CraftDesign(), twist_modes=0)
+    designs = torsion_designs(CraftDesign())
+    assert designs["torsion off"].array.panel().offset == (0.5, 0.0, 0.5)
+    assert "tip.twist" in designs["torsion on"].array.model().output_names
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("torsional", [GJ, KANE.EI / 10])
 def test_kane_spin_up_with_a_panel_off_the_axis_against_the_converged_rod(torsional) -> None:

@@ -89,8 +89,6 @@ def test_bad_torsion_requests_name_what_is_allowed() -> None:
         build_model("exact", KANE, None, Modes(inplane=2, outofplane=2, torsion=2))
     with pytest.raises(ValueError, match="a planar model"):
         build_model("exact", TWISTING, None, Modes(inplane=2, torsion=2))
-    with pytest.raises(ValueError, match="a formulation other than exact"):
-        build_model("kane", TWISTING, None, Modes(inplane=2, outofplane=2, torsion=2))
     with pytest.raises(ValueError, match="GJ and rhoIp come together"):
         KANE.with_values(GJ=GJ)
 
