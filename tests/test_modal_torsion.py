@@ -66,8 +66,9 @@ def test_torsional_frequency_of_a_shaft_with_a_tip_inertia(key: str) -> None:
 @pytest.mark.parametrize("key", ["kane", "nonlinear"])
 def test_static_tip_twist_under_the_torque_of_an_offset_body(key: str) -> None:
     """An out-of-plane acceleration a of the origin pushes a body m offset by e across the
-    axis: the torque about the tangent is −m a e, the tip twist −m a e L / GJ (to 1e-6:
-    the nonlinear formulation's body turns with the tip slope, θ² ~ 1e-7)."""
+    axis: the torque about the tangent is −m a e, the tip twist −m a e L / GJ, to 1e-6
+    (measured 1.4e-7 in kane, 6.3e-8 in nonlinear: the body's potential keeps the products
+    of twist and tip slopes, of the order of the tip slopes' 1e-7)."""
     m, e, a = 5.0, 0.5, 0.02
     beam = TWISTING.with_values(tip=TipBody(mass=m, offset=(0.0, e, 0.0), inertia=(1.0, 0.5, 0.5)))
     model = build_model(
