@@ -50,7 +50,7 @@ def run_study(
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     if stop_time is not None:
-        study = dataclasses.replace(study, window=_clipped_window(study.window, stop_time))
+        study = dataclasses.replace(study, window=clipped_window(study.window, stop_time))
     units = build_study_units(study, cache_dir=cache_dir, progress=progress)
     system = study_system(study, units)
     files = [write_ssp(system, output / f"{study.name}.ssp", annotations=annotations)]
@@ -86,7 +86,7 @@ def run_study(
     return outcome
 
 
-def _clipped_window(window: tuple[float, float], stop_time: float) -> tuple[float, float]:
+def clipped_window(window: tuple[float, float], stop_time: float) -> tuple[float, float]:
     """The measuring window cut at ``stop_time``; moved to end there, its length kept, if
     the run stops before the window starts."""
     start, stop = window

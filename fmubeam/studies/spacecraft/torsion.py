@@ -50,6 +50,7 @@ from fmubeam.studies.spacecraft.pointing import (
     quiet,
     simulate_run,
 )
+from fmubeam.studies.spacecraft.study import clipped_window
 from fmubeam.studies.spacecraft.systems import PRECISE_SOLVER
 
 TORSION_RUNS = ("rigid", "torsion off", "torsion on")
@@ -156,6 +157,11 @@ def run_torsion_comparison(
     factory: Callable[[CraftDesign], PointingStudy] = STUDIES[name]  # type: ignore[assignment]
     designs = torsion_designs(design or CraftDesign(), GJ, rhoIp, height, twist_modes)
     studies = {label: factory(craft) for label, craft in designs.items()}
+    if stop_time is not None:  # measured up to where the runs stop
+        studies = {
+            label: dataclasses.replace(each, window=clipped_window(each.window, stop_time))
+            for label, each in studies.items()
+        }
     study = studies["torsion on"]
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
