@@ -8,6 +8,21 @@ a_O enters as the potential ∫ρ a_O·p dx, which is exactly what the translati
 contributes to Lagrange's equations. The tip angles are those of the tangent
 (1 + u', v', w') at the tip, the dissipation function that of the bending curvatures
 v'' and w'' (the curvatures of the bending energy).
+
+Torsion (``Modes.torsion`` = N, a beam with GJ and ρI_p; :func:`twist_energies`) is the
+same for every formulation here: a linear twist field φ = Σ φᵢ(ξ) q_φᵢ in the functions of
+``exact`` (:func:`fmubeam.model.twist.twist_field`: the clamped-free shaft modes, the last
+two the static twists ξ − ξ²/2 and ξ with a body at the tip), the strain energy ½∫GJ φ'² dx,
+the section's rotary inertia ½∫ρI_p (ω₁ + φ̇)² dx about the undeformed axis (ω₁ the hub
+rate about it), and the tip body turned about the tip tangent by χ(L) + φ(L) (its third
+tip angle, and ``tip.twist``): the elastic twist and χ(L) = −∫₀ᴸ v'' w' dx, the turn of a
+torsionally rigid section from the tangent's twist-free frame Rz(ψ)Ry(−θ) (:func:`rigid_turn`,
+``exact``'s −∫ψ' sin θ dX to second order), so the body's offset and inertia couple bending
+and twist, and a moment about the tangent reaches the bending through the bent axis.
+Left out: every other geometric coupling of twist and bending in the beam itself (the
+curvatures of a twisted section, the turn χ along the span, the section's spin about its
+bent tangent), all of second order; ``exact`` has them. Without torsion the modal models
+are unchanged (no χ).
 """
 
 from __future__ import annotations
@@ -30,6 +45,7 @@ from fmubeam.model.kinematics import (
 )
 from fmubeam.model.modes import axial_shapes, bending_shapes
 from fmubeam.model.tip import tangent_angles
+from fmubeam.model.twist import carries_a_body, twist_field
 
 
 def beam_fields(spec: Formulation, symbols: BeamSymbols) -> BeamFields:
@@ -130,6 +146,30 @@ def strain_energy(spec: Formulation, symbols: BeamSymbols, fields: BeamFields) -
     return U
 
 
+def twist_energies(symbols: BeamSymbols) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(T, U, φ(L)) of the linear twist field: ½∫ρI_p (ω₁ + φ̇)² dx, ½∫GJ φ'² dx and the
+    tip twist, for the twist coordinates ``symbols.qt``."""
+    count = symbols.qt.numel()
+    p, quad = symbols.parameters, symbols.quadrature
+    field = twist_field(count, quad.xi, carries_a_body(symbols.beam.tip))
+    inertia = ca.DM(field.table.T @ (quad.w[:, None] * field.table))
+    stiffness = ca.DM(field.slope.T @ (quad.w[:, None] * field.slope))
+    mean = ca.DM(field.table.T @ quad.w)
+    qt, qdt, spin = symbols.qt, symbols.qdt, symbols.omega[0]
+    rate_square = spin**2 + 2 * spin * ca.dot(mean, qdt) + ca.bilin(inertia, qdt, qdt)
+    kinetic = 0.5 * p["rhoIp"] * p["L"] * rate_square
+    strain = 0.5 * p["GJ"] / p["L"] * ca.bilin(stiffness, qt, qt)
+    return kinetic, strain, ca.dot(ca.DM(field.tip), qt)
+
+
+def rigid_turn(fields: BeamFields, quad, L: ca.SX) -> ca.SX:
+    """χ(L) = −∫₀ᴸ v'' w' dx: the turn about the tangent of a torsionally rigid tip section
+    from the tangent's twist-free frame (−∫ψ' sin θ dX of ``exact`` to second order)."""
+    v_curvature, _ = fields.curvatures()
+    _, w_slope = fields.transverse_slopes()
+    return -L * integrate_product(v_curvature, w_slope, quad)
+
+
 def modal_energies(spec: Formulation, symbols: BeamSymbols) -> BeamEnergies:
     """The energies stage of every formulation built from modal tensors."""
     fields = beam_fields(spec, symbols)
@@ -158,14 +198,21 @@ def modal_energies(spec: Formulation, symbols: BeamSymbols) -> BeamEnergies:
         symbols.tip,
     )
     in_plane, out_of_plane = symbols.qv.numel() > 0, symbols.qw.numel() > 0
+    kinetic = kinetic_energy(spec, symbols, position)
+    strain = strain_energy(spec, symbols, fields)
+    angles = tangent_angles(fields.tip_tangent(), in_plane, out_of_plane)
+    if symbols.qt.numel():  # and the tip section turned by the twist about the tangent
+        twist_kinetic, twist_strain, tip_twist = twist_energies(symbols)
+        kinetic, strain = kinetic + twist_kinetic, strain + twist_strain
+        angles = ca.vertcat(angles, rigid_turn(fields, quad, p["L"]) + tip_twist)
     return BeamEnergies(
-        kinetic=kinetic_energy(spec, symbols, position),
-        strain=strain_energy(spec, symbols, fields),
+        kinetic=kinetic,
+        strain=strain,
         stiffening=spec.stiffening(context) if spec.stiffening else ca.SX(0),
         translation=translation,
         first_moment=first_moment,
         tip=ca.vertcat(*[tip_value(c) for c in position]),
         tip_axial_offset=(spec.tip_axial_offset(context) if spec.tip_axial_offset else ca.SX(0)),
-        tip_angles=tangent_angles(fields.tip_tangent(), in_plane, out_of_plane),
+        tip_angles=angles,
         dissipation=bending_energy(symbols, fields, rates=True),
     )
