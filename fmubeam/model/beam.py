@@ -153,11 +153,23 @@ class BeamProperties:
         return replace(self, **changes)
 
 
+def from_section(L: float, rho: float, E: float, A: float, I: float, name: str) -> BeamProperties:  # noqa: E741
+    """The uniform beam of length ``L`` [m] made of a material of density ``rho`` [kg/m³]
+    and Young's modulus ``E`` [Pa] with a cross-section of area ``A`` [m²] and second
+    moment ``I`` [m⁴]: ρA, EI and EA computed from the data, not rounded by hand (at the
+    micrometre level a rounded ρA alone moves the tip by several µm over a spin-up)."""
+    return BeamProperties(L=L, rhoA=rho * A, EI=E * I, EA=E * A, name=name)
+
+
 PRESETS: dict[str, BeamProperties] = {
-    # Kane, Ryan & Banerjee (1987), the spin-up beam used by later studies.
-    "kane1987": BeamProperties(L=10.0, rhoA=1.2, EI=1.4e4, EA=2.8e7, name="kane1987"),
-    # Wu & Haug (1988): aluminium, E = 6.8952e10 Pa, A = 7.2968e-5 m², I = 8.2189e-9 m⁴.
-    "wu_haug1988": BeamProperties(L=8.0, rhoA=0.20188, EI=566.71, EA=5.0313e6, name="wu_haug1988"),
+    # Kane, Ryan & Banerjee (1987), the spin-up beam used by later studies: ρ = 3000 kg/m³,
+    # E = 7e10 Pa, A = 4e-4 m², I = 2e-7 m⁴ (ρA = 1.2 kg/m, EI = 1.4e4 N·m², EA = 2.8e7 N).
+    "kane1987": from_section(L=10.0, rho=3000.0, E=7e10, A=4e-4, I=2e-7, name="kane1987"),
+    # Wu & Haug (1988): aluminium, ρ = 2766.67 kg/m³, E = 6.8952e10 Pa, A = 7.2968e-5 m²,
+    # I = 8.2189e-9 m⁴ (ρA = 0.2018784 kg/m, EI = 566.709 N·m², EA = 5.031290e6 N).
+    "wu_haug1988": from_section(
+        L=8.0, rho=2766.67, E=6.8952e10, A=7.2968e-5, I=8.2189e-9, name="wu_haug1988"
+    ),
 }
 
 
