@@ -217,6 +217,28 @@ def test_mass_matrix_symmetric_positive_definite(key: str) -> None:
         assert np.linalg.eigvalsh(mass).min() > 0
 
 
+@pytest.mark.parametrize(
+    "name, rhoA, EI, EA, first_bending",
+    [
+        # Kane, Ryan & Banerjee: ρ 3000 kg/m³, E 7e10 Pa, A 4e-4 m², I 2e-7 m⁴; 3.80 rad/s
+        ("kane1987", 1.2, 1.4e4, 2.8e7, 3.80),
+        # Wu & Haug: ρ 2766.67 kg/m³, E 6.8952e10 Pa, A 7.2968e-5 m², I 8.2189e-9 m⁴; 2.91 rad/s
+        ("wu_haug1988", 0.20187838, 566.70959, 5.0312895e6, 2.91),
+    ],
+)
+def test_presets_are_the_products_of_their_cited_section_data(
+    name: str, rhoA: float, EI: float, EA: float, first_bending: float
+) -> None:
+    """ρA, EI, EA as the cited density, modulus, area and second moment give them (not the
+    rounded 0.20188 kg/m, which moves Wu & Haug's tip by 4e-6 m over the spin-up), and the
+    published first bending frequency."""
+    beam = preset(name)
+    assert beam.rhoA == pytest.approx(rhoA, rel=1e-7)
+    assert beam.EI == pytest.approx(EI, rel=1e-7)
+    assert beam.EA == pytest.approx(EA, rel=1e-7)
+    assert beam.first_bending_frequency() == pytest.approx(first_bending, abs=0.005)
+
+
 def test_bad_input_is_rejected_with_a_clear_message() -> None:
     with pytest.raises(ValueError, match=r"unknown formulation 'kain'.*kane"):
         build_model("kain")
