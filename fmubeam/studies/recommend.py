@@ -47,9 +47,13 @@ from fmubeam.studies import metrics
 from fmubeam.studies.scenes import Scene
 
 RECOMMENDATIONS_FILE = "recommendations.json"
+# A pick's measured error is at most this fraction of its budget: the same unit built for
+# a scene (other outputs, other compiler or machine) takes other rounding and other solver
+# steps, and an error measured just under the budget would not be kept with margin.
+BUDGET_MARGIN = 0.5
 # The shipped table's cases, and the converged reference case (beam and motion) of each.
 TABLE_CASES = {"kane_spinup_Omega4": "kane_4", "kane_spinup_Omega10": "kane_10"}
-MEASUREMENT_VERSION = 1  # of the on-demand grid below; part of the cache key
+MEASUREMENT_VERSION = 2  # of the on-demand grid below; part of the cache key
 
 
 @cache
@@ -178,8 +182,15 @@ def within_budget(
             f"case {case!r} is not scene {scene.name}'s beam and motion (that is reference "
             f"case {own}; tables measured on it: {', '.join(tables) or 'none'})"
         )
+    covered = scene.stop_time <= measurements()["stop_time"] + 1e-9
+    if case is not None and not covered:
+        raise ValueError(
+            f"case {case!r} was measured over {measurements()['stop_time']:g} s, scene "
+            f"{scene.name} runs {scene.stop_time:g} s: drop --case to measure the scene's own "
+            "formulations over its stop time"
+        )
     choice = None
-    if case or tables:  # the shipped table of this case (its verdict if nothing meets it)
+    if tables and covered:  # the shipped table of this case (its verdict if nothing meets it)
         picked = recommend(error_budget, case=case or tables[0])
         if picked["formulation"] in scene.formulations:
             choice = {**picked, "stop_time": measurements()["stop_time"]}
@@ -211,9 +222,9 @@ EXPLICIT_SOLVERS = (
     ("DOPRI5", {"solver.method": int(_DOPRI5), "solver.rtol": 1e-6, "solver.atol": 1e-8}),
     ("DOPRI5", {"solver.method": int(_DOPRI5), "solver.rtol": 1e-8, "solver.atol": 1e-10}),
 )
-IMPLICIT_SOLVERS = (
-    ("Radau5", {"solver.method": int(_RADAU5), "solver.rtol": 1e-5, "solver.atol": 1e-7}),
-    ("Radau5", {"solver.method": int(_RADAU5), "solver.rtol": 1e-8, "solver.atol": 1e-10}),
+IMPLICIT_SOLVERS = tuple(
+    ("Radau5", {"solver.method": int(_RADAU5), "solver.rtol": rtol, "solver.atol": rtol * 1e-2})
+    for rtol in (1e-5, 1e-6, 1e-7, 1e-8)
 )
 COUPLED_STRAIN = ("moderate", "green")  # axial strains that need axial = in-plane modes
 
@@ -298,14 +309,16 @@ def measure_scene(
 def cheapest_measured(
     rows: list[dict], error_budget: float, case: str, stop_time: float | None = None
 ) -> dict:
-    """The least CPU time among the measured rows within the budget (a ValueError naming
-    the smallest error measured otherwise), in :func:`recommend`'s form."""
-    within = [r for r in rows if r["max_error_m"] <= error_budget]
+    """The least CPU time among the measured rows within the budget with margin (measured
+    error ≤ :data:`BUDGET_MARGIN` × ``error_budget``; a ValueError naming the smallest
+    error measured otherwise), in :func:`recommend`'s form."""
+    within = [r for r in rows if r["max_error_m"] <= BUDGET_MARGIN * error_budget]
     if not within:
         best = min(rows, key=lambda r: r["max_error_m"])
         raise ValueError(
-            f"no unit measured on {case} reaches {error_budget:g} m: the smallest error "
-            f"measured is {best['max_error_m']:.2e} m ({best['formulation']}, "
+            f"no unit measured on {case} reaches {error_budget:g} m with margin (measured "
+            f"error ≤ {BUDGET_MARGIN:g} × the budget): the smallest error measured is "
+            f"{best['max_error_m']:.2e} m ({best['formulation']}, "
             f"{best['modes']['inplane']} modes, {best['solver_name']})"
         )
     best = min(within, key=lambda r: r["cpu_seconds"])
