@@ -28,16 +28,15 @@ import casadi as ca
 import fmpy
 import numpy as np
 
-from benchmarks.outputs import RESULTS_DIR, source
 from fmubeam.fmu import build_fmu, default_cache_dir, fmi_headers_dir
 from fmubeam.fmu.solver import SolverMethod, SolverSettings
 from fmubeam.model.assembly import build_model
-from fmubeam.model.beam import BeamProperties, preset
+from fmubeam.model.beam import BeamProperties
 from fmubeam.model.contract import Model
 from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
 from fmubeam.runtime.simulate import UnitRunner
-from fmubeam.studies.reference import simulate_reference
+from fmubeam.studies.reference import load_converged
 
 BENCHMARKS_DIR = Path(__file__).resolve().parent
 
@@ -392,41 +391,15 @@ def time_fmpy(
 
 # -- the reference ---------------------------------------------------------------------
 
-REFERENCE_ELEMENTS = 32
-REFERENCE_DT = 0.0025
-
 
 def reference_tip(omega_s: float, stop_time: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
-    """Converged in-plane tip deflection of Kane's spin-up on a 0.01 s grid, cached as CSV.
-
-    32 elements and dt = 2.5 ms: four times finer in time and twice in space than the
-    16 elements / 10 ms whose peak error is about 1e-5 relative.
-    """
-    RESULTS_DIR.mkdir(parents=True, exist_ok=True)
-    path = source(f"reference_kane_Omega{omega_s:g}.csv")
-    if path.exists():
-        rows = [line for line in path.open() if line[:1].isdigit() or line[:1] in "+-."]
-        data = np.loadtxt(rows, delimiter=",", ndmin=2)
-        if data[-1, 0] >= stop_time - 1e-9:
-            keep = data[:, 0] <= stop_time + 1e-9
-            return data[keep, 0], data[keep, 1]
-    result = simulate_reference(
-        preset("kane1987"),
-        HubMotion("spinup", Omega_s=omega_s),
-        t_end=stop_time,
-        n_elements=REFERENCE_ELEMENTS,
-        dt=REFERENCE_DT,
-        output_interval=0.01,
-    )
-    np.savetxt(
-        RESULTS_DIR / f"reference_kane_Omega{omega_s:g}.csv",
-        np.column_stack([result.t, result.tip_v, result.tip_u]),
-        delimiter=",",
-        header="time,tip_v,tip_u",
-        comments="",
-        fmt="%.12g",
-    )
-    return result.t, result.tip_v
+    """The in-plane tip deflection of Kane's spin-up to ``omega_s`` (4, 6 or 10 rad/s) on
+    the 0.01 s grid up to ``stop_time``: the converged reference shipped with the package
+    (``kane_4``, ``kane_6``, ``kane_10``; estimated error ≤ 2.3e-9 m), the one the error
+    budgets of ``--error-budget`` are kept against."""
+    converged = load_converged(f"kane_{omega_s:g}")
+    keep = converged.t <= stop_time + 1e-9
+    return converged.t[keep], converged.tip_v[keep]
 
 
 def max_error(times: np.ndarray, values: np.ndarray, ref_t: np.ndarray, ref_v: np.ndarray) -> float:
