@@ -28,6 +28,7 @@ import casadi as ca
 import fmpy
 import numpy as np
 
+from benchmarks.outputs import RESULTS_DIR  # noqa: F401 (the benchmarks import it from here)
 from fmubeam.fmu import build_fmu, default_cache_dir, fmi_headers_dir
 from fmubeam.fmu.solver import SolverMethod, SolverSettings
 from fmubeam.model.assembly import build_model
