@@ -218,7 +218,7 @@ def test_mass_matrix_symmetric_positive_definite(key: str) -> None:
 
 
 @pytest.mark.parametrize(
-    "name, rhoA, EI, EA, first_bending",
+    "name, rho_a, ei, ea, first_bending",
     [
         # Kane, Ryan & Banerjee: ρ 3000 kg/m³, E 7e10 Pa, A 4e-4 m², I 2e-7 m⁴; 3.80 rad/s
         ("kane1987", 1.2, 1.4e4, 2.8e7, 3.80),
@@ -227,15 +227,13 @@ def test_mass_matrix_symmetric_positive_definite(key: str) -> None:
     ],
 )
 def test_presets_are_the_products_of_their_cited_section_data(
-    name: str, rhoA: float, EI: float, EA: float, first_bending: float
+    name: str, rho_a: float, ei: float, ea: float, first_bending: float
 ) -> None:
     """ρA, EI, EA as the cited density, modulus, area and second moment give them (not the
     rounded 0.20188 kg/m, which moves Wu & Haug's tip by 4e-6 m over the spin-up), and the
     published first bending frequency."""
     beam = preset(name)
-    assert beam.rhoA == pytest.approx(rhoA, rel=1e-7)
-    assert beam.EI == pytest.approx(EI, rel=1e-7)
-    assert beam.EA == pytest.approx(EA, rel=1e-7)
+    assert (beam.rhoA, beam.EI, beam.EA) == pytest.approx((rho_a, ei, ea), rel=1e-7)
     assert beam.first_bending_frequency() == pytest.approx(first_bending, abs=0.005)
 
 

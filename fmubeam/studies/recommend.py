@@ -9,18 +9,20 @@
     scene, choice = within_budget(load_scene("wu_haug_spinup"), 1e-2)   # the scene's own case
 
 The table (package data ``recommendations.json``, next to this module) is written by
-``benchmarks/work_precision.py`` from the measured work-precision grid: for each tabulated
-budget, the unit with the smallest C integration time whose largest tip-deflection error
-against the converged reference stays within the budget. A budget between two tabulated
+``benchmarks/work_precision.py`` from the measured work-precision grid over 30 s: for each
+tabulated budget (1e-2 down to 1e-6 m), the unit with the smallest C integration time
+whose largest tip-deflection error against the converged reference stays within
+:data:`BUDGET_MARGIN` (one half) of the budget, so that the same unit built for a scene
+(other outputs, compiler, machine) keeps it with margin. A budget between two tabulated
 ones gets the entry of the next smaller (stricter) one, so the promise is kept.
 
 A measurement only holds for the beam and motion it was made on. :func:`within_budget`
 therefore first finds the converged reference case (:mod:`fmubeam.studies.reference`) that
 has the scene's beam and hub motion; with none it refuses. For Kane's beam at 4 and
-10 rad/s it uses the shipped table (if the pick is one of the scene's formulations);
-otherwise it measures the scene's own formulations on a small grid of modes and solvers
-against that reference, once, and keeps the result in the unit cache
-(``$FMUBEAM_CACHE/measurements/``).
+10 rad/s it uses the shipped table (if the pick is one of the scene's formulations and the
+scene runs no longer than the table measured); otherwise it measures the scene's own
+formulations on a small grid of modes and solvers against that reference, once, and keeps
+the result in the unit cache (``$FMUBEAM_CACHE/measurements/``), with the same margin.
 """
 
 from __future__ import annotations
@@ -227,18 +229,23 @@ IMPLICIT_SOLVERS = tuple(
     for rtol in (1e-5, 1e-6, 1e-7, 1e-8)
 )
 COUPLED_STRAIN = ("moderate", "green")  # axial strains that need axial = in-plane modes
+# Axial functions of the others: two (exact with 6 bending functions on Wu & Haug's beam at
+# 4 rad/s: 4.7e-7 m with one, 2.5e-7 m with two, no closer with four).
+UNCOUPLED_AXIAL = 2
 
 
 def candidates(scene: Scene) -> list[tuple[str, Modes, str, dict]]:
     """(formulation, modes, solver name, solver values) of the on-demand grid: the scene's
-    formulations, 2 in-plane modes and the scene's number, the solvers above."""
+    formulations, 2, 4 and the scene's number of in-plane modes, the solvers above."""
     grid = []
+    n = scene.modes.inplane
     for key in scene.formulations:
         spec = formulations.get(key)
-        for inplane in sorted({min(2, scene.modes.inplane), scene.modes.inplane}):
+        for inplane in sorted({min(2, n), min(4, n), n}):
             axial = 0
             if spec.has_axial_field:
-                axial = inplane if spec.axial_strain in COUPLED_STRAIN else 1
+                coupled = spec.axial_strain in COUPLED_STRAIN
+                axial = inplane if coupled else min(UNCOUPLED_AXIAL, scene.modes.axial)
             modes = Modes(inplane=inplane, outofplane=0, axial=max(axial, 1))
             solvers = IMPLICIT_SOLVERS if spec.has_axial_field else EXPLICIT_SOLVERS
             grid += [(key, modes, name, values) for name, values in solvers]
