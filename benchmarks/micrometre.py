@@ -54,8 +54,10 @@ STEPS = (0.01, 0.1)  # communication steps of the unit (s), multiples of the ref
 OUTPUTS = ("tip.u", "tip.v")
 GOAL = 1000.0  # Exudyn's CPU time over the unit's through FMPy
 # Exudyn (elements, step in s) in order of cost; each point within the target is checked
-# at half its step
-EXUDYN_LADDER = ((16, 6.25e-4), (24, 6.25e-4), (24, 5e-4), (32, 6.25e-4), (32, 5e-4))
+# at half its step. 16 elements only once: their space error alone is 1.3e-6 m (measured
+# at 0.3125 ms), so a 16-element point under 1e-6 m is a cancellation.
+EXUDYN_LADDER = ((16, 6.25e-4), (20, 6.25e-4), (20, 5e-4), (24, 5e-4), (20, 4e-4), (24, 4e-4),
+                 (32, 3.125e-4))  # fmt: skip
 
 
 def error_at_outputs(t: np.ndarray, tip_v: np.ndarray) -> float:
