@@ -9,18 +9,20 @@
     scene, choice = within_budget(load_scene("wu_haug_spinup"), 1e-2)   # the scene's own case
 
 The table (package data ``recommendations.json``, next to this module) is written by
-``benchmarks/work_precision.py`` from the measured work-precision grid: for each tabulated
-budget, the unit with the smallest C integration time whose largest tip-deflection error
-against the converged reference stays within the budget. A budget between two tabulated
+``benchmarks/work_precision.py`` from the measured work-precision grid over 30 s: for each
+tabulated budget (1e-2 down to 1e-6 m), the unit with the smallest C integration time
+whose largest tip-deflection error against the converged reference stays within
+:data:`BUDGET_MARGIN` (one half) of the budget, so that the same unit built for a scene
+(other outputs, compiler, machine) keeps it with margin. A budget between two tabulated
 ones gets the entry of the next smaller (stricter) one, so the promise is kept.
 
 A measurement only holds for the beam and motion it was made on. :func:`within_budget`
 therefore first finds the converged reference case (:mod:`fmubeam.studies.reference`) that
 has the scene's beam and hub motion; with none it refuses. For Kane's beam at 4 and
-10 rad/s it uses the shipped table (if the pick is one of the scene's formulations);
-otherwise it measures the scene's own formulations on a small grid of modes and solvers
-against that reference, once, and keeps the result in the unit cache
-(``$FMUBEAM_CACHE/measurements/``).
+10 rad/s it uses the shipped table (if the pick is one of the scene's formulations and the
+scene runs no longer than the table measured); otherwise it measures the scene's own
+formulations on a small grid of modes and solvers against that reference, once, and keeps
+the result in the unit cache (``$FMUBEAM_CACHE/measurements/``), with the same margin.
 """
 
 from __future__ import annotations
@@ -47,9 +49,13 @@ from fmubeam.studies import metrics
 from fmubeam.studies.scenes import Scene
 
 RECOMMENDATIONS_FILE = "recommendations.json"
+# A pick's measured error is at most this fraction of its budget: the same unit built for
+# a scene (other outputs, other compiler or machine) takes other rounding and other solver
+# steps, and an error measured just under the budget would not be kept with margin.
+BUDGET_MARGIN = 0.5
 # The shipped table's cases, and the converged reference case (beam and motion) of each.
 TABLE_CASES = {"kane_spinup_Omega4": "kane_4", "kane_spinup_Omega10": "kane_10"}
-MEASUREMENT_VERSION = 1  # of the on-demand grid below; part of the cache key
+MEASUREMENT_VERSION = 2  # of the on-demand grid below; part of the cache key
 
 
 @cache
@@ -178,8 +184,15 @@ def within_budget(
             f"case {case!r} is not scene {scene.name}'s beam and motion (that is reference "
             f"case {own}; tables measured on it: {', '.join(tables) or 'none'})"
         )
+    covered = scene.stop_time <= measurements()["stop_time"] + 1e-9
+    if case is not None and not covered:
+        raise ValueError(
+            f"case {case!r} was measured over {measurements()['stop_time']:g} s, scene "
+            f"{scene.name} runs {scene.stop_time:g} s: drop --case to measure the scene's own "
+            "formulations over its stop time"
+        )
     choice = None
-    if case or tables:  # the shipped table of this case (its verdict if nothing meets it)
+    if tables and covered:  # the shipped table of this case (its verdict if nothing meets it)
         picked = recommend(error_budget, case=case or tables[0])
         if picked["formulation"] in scene.formulations:
             choice = {**picked, "stop_time": measurements()["stop_time"]}
@@ -211,23 +224,28 @@ EXPLICIT_SOLVERS = (
     ("DOPRI5", {"solver.method": int(_DOPRI5), "solver.rtol": 1e-6, "solver.atol": 1e-8}),
     ("DOPRI5", {"solver.method": int(_DOPRI5), "solver.rtol": 1e-8, "solver.atol": 1e-10}),
 )
-IMPLICIT_SOLVERS = (
-    ("Radau5", {"solver.method": int(_RADAU5), "solver.rtol": 1e-5, "solver.atol": 1e-7}),
-    ("Radau5", {"solver.method": int(_RADAU5), "solver.rtol": 1e-8, "solver.atol": 1e-10}),
+IMPLICIT_SOLVERS = tuple(
+    ("Radau5", {"solver.method": int(_RADAU5), "solver.rtol": rtol, "solver.atol": rtol * 1e-2})
+    for rtol in (1e-5, 1e-6, 1e-7, 1e-8)
 )
 COUPLED_STRAIN = ("moderate", "green")  # axial strains that need axial = in-plane modes
+# Axial functions of the others: two (exact with 6 bending functions on Wu & Haug's beam at
+# 4 rad/s: 4.7e-7 m with one, 2.5e-7 m with two, no closer with four).
+UNCOUPLED_AXIAL = 2
 
 
 def candidates(scene: Scene) -> list[tuple[str, Modes, str, dict]]:
     """(formulation, modes, solver name, solver values) of the on-demand grid: the scene's
-    formulations, 2 in-plane modes and the scene's number, the solvers above."""
+    formulations, 2, 4 and the scene's number of in-plane modes, the solvers above."""
     grid = []
+    n = scene.modes.inplane
     for key in scene.formulations:
         spec = formulations.get(key)
-        for inplane in sorted({min(2, scene.modes.inplane), scene.modes.inplane}):
+        for inplane in sorted({min(2, n), min(4, n), n}):
             axial = 0
             if spec.has_axial_field:
-                axial = inplane if spec.axial_strain in COUPLED_STRAIN else 1
+                coupled = spec.axial_strain in COUPLED_STRAIN
+                axial = inplane if coupled else min(UNCOUPLED_AXIAL, scene.modes.axial)
             modes = Modes(inplane=inplane, outofplane=0, axial=max(axial, 1))
             solvers = IMPLICIT_SOLVERS if spec.has_axial_field else EXPLICIT_SOLVERS
             grid += [(key, modes, name, values) for name, values in solvers]
@@ -298,14 +316,16 @@ def measure_scene(
 def cheapest_measured(
     rows: list[dict], error_budget: float, case: str, stop_time: float | None = None
 ) -> dict:
-    """The least CPU time among the measured rows within the budget (a ValueError naming
-    the smallest error measured otherwise), in :func:`recommend`'s form."""
-    within = [r for r in rows if r["max_error_m"] <= error_budget]
+    """The least CPU time among the measured rows within the budget with margin (measured
+    error ≤ :data:`BUDGET_MARGIN` × ``error_budget``; a ValueError naming the smallest
+    error measured otherwise), in :func:`recommend`'s form."""
+    within = [r for r in rows if r["max_error_m"] <= BUDGET_MARGIN * error_budget]
     if not within:
         best = min(rows, key=lambda r: r["max_error_m"])
         raise ValueError(
-            f"no unit measured on {case} reaches {error_budget:g} m: the smallest error "
-            f"measured is {best['max_error_m']:.2e} m ({best['formulation']}, "
+            f"no unit measured on {case} reaches {error_budget:g} m with margin (measured "
+            f"error ≤ {BUDGET_MARGIN:g} × the budget): the smallest error measured is "
+            f"{best['max_error_m']:.2e} m ({best['formulation']}, "
             f"{best['modes']['inplane']} modes, {best['solver_name']})"
         )
     best = min(within, key=lambda r: r["cpu_seconds"])
