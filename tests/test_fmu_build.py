@@ -525,3 +525,40 @@ def test_gcc_and_clang_builds_are_two_cache_entries(
     assert "(2 units)" in capsys.readouterr().out
     assert [p.name for p in cache.iterdir()] == ["notes.txt"]
     assert cache_summary(cache).units == 0
+
+
+def test_dense_matrix_products_are_accumulated_by_columns_and_exact(
+    fmu_cache_dir: Path,
+) -> None:
+    """x' = -Bᵀ(B X) with X the 7 x 2 state matrix and constant dense B (6 x 7): the
+    generated products are the column form (CasADi's text was found and replaced) and
+    the unit's solution is expm(-BᵀB t) X0 to the solver's tolerance."""
+    from scipy.linalg import expm
+
+    from fmubeam.fmu.codegen import generate_equations
+
+    rng = np.random.default_rng(3)
+    b = rng.standard_normal((6, 7)) / 3.0
+    x = ca.MX.sym("x", 14)
+    states = ca.reshape(x, 7, 2)
+    xdot = ca.vec(-ca.mtimes(ca.DM(b.T), ca.mtimes(ca.DM(b), states)))
+    x0 = rng.standard_normal(14)
+    model = dataclasses.replace(
+        decay_model(name="products"),
+        x=x,
+        p=ca.MX.sym("p", 0),
+        xdot=xdot,
+        y=ca.vertcat(x[0], x[13]),
+        states=tuple(Variable(f"x{i}", float(x0[i])) for i in range(14)),
+        parameters=(),
+        outputs=(Variable("first"), Variable("last")),
+    )
+    source = generate_equations(model, "products", derivatives=False).source
+    assert "zi[j] += (x0[j]*y0 + x1[j]*y1) + (x2[j]*y2 + x3[j]*y3);" in source
+    assert "z[j + i*nrow_x] += x[j + k*nrow_x] * y[k + i*ncol_x];" not in source
+    tight = SolverSettings(method=SolverMethod.RADAU5, rtol=1e-10, atol=1e-10)
+    path = build_fmu(model, cache_dir=fmu_cache_dir, solver=tight)
+    result = simulate(path, stop_time=2.0)
+    exact = expm(-b.T @ b * 2.0) @ x0.reshape(2, 7).T
+    assert result["first"][-1] == pytest.approx(exact[0, 0], abs=1e-8)
+    assert result["last"][-1] == pytest.approx(exact[6, 1], abs=1e-8)

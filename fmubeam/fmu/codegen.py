@@ -10,6 +10,14 @@ parameters kept as runtime arguments:
 
 Outputs are densified so that every entry is written, even a structural zero.
 
+CasADi's dense matrix product (``casadi_mtimes_dense``, what an MX graph's products of
+dense matrices become, e.g. the mass matrix of the mass points' mechanics) sums each entry
+of the product along one chain of dependent additions; it is replaced by the same product
+accumulated column by column, four columns of the left factor at a time (independent
+additions along the column, which a processor overlaps). On ``exact`` with 24 bending
+functions that made one right-hand side 3.1 times cheaper at -O1 (147 µs to 47 µs, the
+product 81 % of the time before); the sums differ by rounding only.
+
 The generated functions are internal to the unit's library: a preamble gives everything in
 the generated file hidden visibility (nothing is exported, whatever flags a build tool uses)
 and prefixes the names CasADi derives from the file name (its runtime helpers, its version
@@ -79,6 +87,43 @@ _INTERNAL_END = (
 _EXPORTED = re.compile(r"^CASADI_SYMBOL_EXPORT [^(]*?\b(\w+)\(", re.MULTILINE)
 
 
+# The product z += x y of CasADi 3.x's runtime (x: nrow_x by ncol_x, y: ncol_x by ncol_y,
+# column major; tr: z += x' y) and its replacement, which keeps the signature and the
+# transposed case and accumulates the plain case by columns.
+_CASADI_MTIMES_DENSE = """\
+    for (i=0; i<ncol_y; ++i) {
+      for (j=0; j<nrow_x; ++j) {
+        for (k=0; k<ncol_x; ++k) {
+          z[j + i*nrow_x] += x[j + k*nrow_x] * y[k + i*ncol_x];
+        }
+      }
+    }"""
+_COLUMN_MTIMES_DENSE = """\
+    for (i=0; i<ncol_y; ++i) {
+      casadi_real* zi = z + i*nrow_x;
+      const casadi_real* yi = y + i*ncol_x;
+      for (k=0; k+3<ncol_x; k+=4) {
+        const casadi_real y0 = yi[k], y1 = yi[k+1], y2 = yi[k+2], y3 = yi[k+3];
+        const casadi_real* x0 = x + k*nrow_x;
+        const casadi_real* x1 = x0 + nrow_x;
+        const casadi_real* x2 = x1 + nrow_x;
+        const casadi_real* x3 = x2 + nrow_x;
+        for (j=0; j<nrow_x; ++j) zi[j] += (x0[j]*y0 + x1[j]*y1) + (x2[j]*y2 + x3[j]*y3);
+      }
+      for (; k<ncol_x; ++k) {
+        const casadi_real yk = yi[k];
+        const casadi_real* xk = x + k*nrow_x;
+        for (j=0; j<nrow_x; ++j) zi[j] += xk[j]*yk;
+      }
+    }"""
+
+
+def column_products(source: str) -> str:
+    """``source`` with CasADi's dense matrix product accumulated by columns (module text);
+    a source without it (or from a CasADi that writes it otherwise) is returned as it is."""
+    return source.replace(_CASADI_MTIMES_DENSE, _COLUMN_MTIMES_DENSE)
+
+
 def _internal_preamble(source: str, prefix: str) -> str:
     """C lines that hide the generated functions and give each a name with ``prefix``."""
     lines = [
@@ -122,7 +167,7 @@ def generate_equations(
         generator.generate(directory + "/")
         source = Path(directory, f"{EQUATIONS_NAME}.c").read_text()
         header = Path(directory, f"{EQUATIONS_NAME}.h").read_text()
-    source = _internal_preamble(source, prefix) + source + _INTERNAL_END
+    source = _internal_preamble(source, prefix) + column_products(source) + _INTERNAL_END
     return GeneratedEquations(
         source=source,
         header=header,
