@@ -16,6 +16,15 @@
  * Haug's spin-up at rtol 1e-8 (C loop): nonlinear 4 + 4 took 72 ms with 0.001, 45 ms with
  * 0.01, 32 ms with 0.1 at the same accuracy; kane 4 + 1 2.5 ms and 2.8 ms. */
 #define RADAU_JACOBIAN_RATE 0.1
+/* Newton stops when its remaining error is below this fraction of the error the step may
+ * make (norms scaled by atol + rtol |y|, as the error test's). Hairer & Wanner's RADAU5
+ * stops at min(0.03, sqrt(r)) in the scale of its internal r = 0.1 rtol^(2/3), that is at
+ * 0.1^1.5 = 0.032 in this scale for every rtol below 1e-4; SciPy's Radau stops at
+ * min(0.03, sqrt(rtol)) in this scale, 300 times tighter at rtol 1e-8, which costs one or
+ * two iterations (three right-hand sides each) per step for errors far below the step's.
+ * Measured on Kane's spin-up (exact 4 + 3, rtol = atol = 1e-8, 20 s): 7007 right-hand
+ * sides with SciPy's rule, 4232 with this one; both 8e-9 m in tip.v from rtol 1e-12. */
+#define RADAU_NEWTON_TOL 0.03
 #define RADAU_MIN_FACTOR 0.2
 #define RADAU_MAX_FACTOR 10.0
 
@@ -108,15 +117,23 @@ static int radau_factor(const RadauTableau *tab, RadauWork *rw, double h, OdeRep
 /*
  * Simplified Newton iteration on the collocation system in the eigenbasis of A
  * (SciPy's solve_collocation_system). z enters as the predictor and leaves as the solution.
+ * The iteration has converged when the increment, times rate / (1 - rate), is below tol;
+ * as in Hairer & Wanner's RADAU5, the first iteration (no rate of its own yet) uses the
+ * last converged iteration's factor ``*carried`` (0: none, then 1) raised to the power
+ * 0.8, so that a step whose predictor is as good as the last one's costs one iteration
+ * instead of two. *carried leaves as this iteration's factor if it converged.
  */
 static int radau_newton(const OdeProblem *problem, const RadauTableau *tab, RadauWork *rw,
                         OdeReport *report, double t, const double *y, double h, double tol,
-                        int *iterations, double *rate_out) {
+                        int *iterations, double *rate_out, double *carried) {
     const int n = rw->n;
     const double m_real = tab->mu_real / h;
     const double m_re = tab->mu_re / h, m_im = tab->mu_im / h;
     double *z = rw->z, *w = rw->w, *f = rw->f_stage, *dw = rw->dw;
     double dw_norm_old = -1.0, rate = -1.0;
+    /* x^0.8 = (x^(1/5))^4, without pow (see the header of ode_solvers.c) */
+    const double root = fifth_root(*carried > 0.0 ? fmax(*carried, DBL_EPSILON) : 1.0);
+    double factor = root * root * root * root;
     int converged = 0, k;
 
     for (int s = 0; s < 3; s++) {
@@ -152,11 +169,13 @@ static int radau_newton(const OdeProblem *problem, const RadauTableau *tab, Rada
 
         const double dw_norm = rms_norm(3 * n, n, dw, rw->scale);
         if (!isfinite(dw_norm)) break;
-        if (dw_norm_old >= 0.0) rate = dw_norm / dw_norm_old;
-        if (rate >= 0.0 &&
-            (rate >= 1.0 ||
-             power(rate, RADAU_NEWTON_MAXITER - k) / (1.0 - rate) * dw_norm > tol)) {
-            break;
+        if (dw_norm_old >= 0.0) {
+            rate = dw_norm / dw_norm_old;
+            if (rate >= 1.0 ||
+                power(rate, RADAU_NEWTON_MAXITER - k) / (1.0 - rate) * dw_norm > tol) {
+                break;
+            }
+            factor = rate / (1.0 - rate);
         }
         for (int i = 0; i < 3 * n; i++) w[i] += dw[i];
         for (int s = 0; s < 3; s++) {
@@ -165,7 +184,7 @@ static int radau_newton(const OdeProblem *problem, const RadauTableau *tab, Rada
                                tab->t[s][2] * w[2 * n + i];
             }
         }
-        if (dw_norm == 0.0 || (rate >= 0.0 && rate / (1.0 - rate) * dw_norm < tol)) {
+        if (dw_norm == 0.0 || factor * dw_norm < tol) {
             converged = 1;
             break;
         }
@@ -173,6 +192,7 @@ static int radau_newton(const OdeProblem *problem, const RadauTableau *tab, Rada
     }
     *iterations = k < RADAU_NEWTON_MAXITER ? k + 1 : RADAU_NEWTON_MAXITER;
     *rate_out = rate;
+    if (converged) *carried = factor;
     return converged;
 }
 
@@ -206,8 +226,7 @@ static OdeStatus integrate_radau5(const OdeProblem *problem, const OdeSettings *
                          : settings->pass_end     ? INFINITY
                                                   : interval;
     const double target = settings->pass_end ? fmax(settings->t_limit, t_end) : t_end;
-    const double newton_tol =
-        fmax(10.0 * DBL_EPSILON / settings->rtol, fmin(0.03, sqrt(settings->rtol)));
+    const double newton_tol = fmax(10.0 * DBL_EPSILON / settings->rtol, RADAU_NEWTON_TOL);
     long attempts = 0;
 
     if (resume_or_start(problem, memory, a, ODE_METHOD_RADAU5, t_start, x, report) != 0) {
@@ -293,7 +312,7 @@ static OdeStatus integrate_radau5(const OdeProblem *problem, const OdeSettings *
                 }
                 memcpy(rw.z_predicted, rw.z, (size_t)(3 * n) * sizeof(double));
                 converged = radau_newton(problem, tab, &rw, report, t, y, h, newton_tol,
-                                         &iterations, &rate);
+                                         &iterations, &rate, &memory->newton_rate);
                 if (converged || memory->jacobian == 2) break;
                 /* slow with an old Jacobian: a new one at (t, y), the same step again */
                 if (radau_jacobian(problem, &rw, report, t, y, f) != 0) {
@@ -367,7 +386,10 @@ static OdeStatus integrate_radau5(const OdeProblem *problem, const OdeSettings *
         memory->t = t_new;
         report->steps++;
         if (check_state(problem, report, t_new, y) != 0) return ODE_FAILURE;
-        if (evaluate_rhs(problem, report, t_new, y, f) != 0) {
+        /* f at the solution reached waits for the next step when this call ends here: a
+         * caller who changes the right-hand side first (an input) needs it anew anyway */
+        memory->rhs_pending = t_new >= t_end && !recompute_jacobian;
+        if (!memory->rhs_pending && evaluate_rhs(problem, report, t_new, y, f) != 0) {
             set_message(report, "Radau5: the right-hand side is not finite at t = %.17g", t_new);
             return ODE_FAILURE;
         }

@@ -186,11 +186,14 @@ static void ode_memory_restart(OdeMemory *memory) {
     memory->jacobian = 0;
     memory->factorized = 0;
     memory->keep = 0;
+    memory->rhs_pending = 0;
+    memory->newton_rate = 0.0;
 }
 
 static void ode_memory_continue(OdeMemory *memory) {
     if (!memory->solution && !memory->keep) return; /* restarted already: nothing to keep */
     memory->solution = 0;
+    memory->rhs_pending = 0;
     if (memory->jacobian == 2) memory->jacobian = 1;
     memory->keep = 1;
 }
@@ -209,7 +212,15 @@ static int continues_from_memory(const OdeMemory *memory, int method, double t_s
  */
 static int resume_or_start(const OdeProblem *problem, OdeMemory *memory, const MemoryArrays *a,
                            int method, double t_start, const double *x, OdeReport *report) {
-    if (continues_from_memory(memory, method, t_start)) return 0;
+    if (continues_from_memory(memory, method, t_start)) {
+        if (!memory->rhs_pending) return 0;
+        memory->rhs_pending = 0; /* the last call deferred f at the solution it reached */
+        if (evaluate_rhs(problem, report, memory->t, a->y, a->f) == 0) return 0;
+        memory->solution = 0;
+        set_message(report, "Radau5: the right-hand side is not finite at t = %.17g",
+                    memory->t);
+        return 1;
+    }
     if (memory->method != method) ode_memory_reset(memory);
     if (memory->keep) {
         /* a smooth change: the predictor stays where it is still an extrapolation */
@@ -262,15 +273,17 @@ static const char *ode_memory_problem(int n, const OdeMemory *m, const double *d
     if (m->method < ODE_METHOD_RK4 || m->method > ODE_METHOD_RADAU5 ||
         (m->solution != 0 && m->solution != 1) || (m->dense != 0 && m->dense != 1) ||
         m->jacobian < 0 || m->jacobian > 2 || (m->factorized != 0 && m->factorized != 1) ||
-        (m->keep != 0 && m->keep != 1)) {
+        (m->keep != 0 && m->keep != 1) || (m->rhs_pending != 0 && m->rhs_pending != 1)) {
         return "a flag of the solver memory is out of range";
     }
     if (!isfinite(m->t) || !isfinite(m->t_dense) || !finite_and_non_negative(m->h_dense) ||
         !finite_and_non_negative(m->h_factorized) || !finite_and_non_negative(m->h_next) ||
-        !finite_and_non_negative(m->h_previous) || !finite_and_non_negative(m->error_previous)) {
+        !finite_and_non_negative(m->h_previous) || !finite_and_non_negative(m->error_previous) ||
+        !finite_and_non_negative(m->newton_rate)) {
         return "the solver's step-size history is not valid";
     }
-    if (m->solution && !(all_finite((size_t)n, a.y) && all_finite((size_t)n, a.f))) {
+    if (m->solution &&
+        !(all_finite((size_t)n, a.y) && (m->rhs_pending || all_finite((size_t)n, a.f)))) {
         return "the solver's solution is not finite";
     }
     if (m->dense && !(m->h_dense > 0.0 && m->t_dense < m->t && all_finite((size_t)n, a.y_old) &&

@@ -69,6 +69,7 @@ typedef struct {
     int jacobian;          /* Radau5: 0 none, 1 held, 2 evaluated at the current (t, y) */
     int factorized;        /* Radau5: LU factors for the step h_factorized and that Jacobian */
     int keep;              /* 1: the next start keeps the Jacobian, factors and predictor */
+    int rhs_pending;       /* Radau5: 1 while f(t, y) of the solution held is not yet evaluated */
     double t;              /* time of the solution held */
     double t_dense;        /* start of the last step */
     double h_dense;        /* its length */
@@ -76,6 +77,7 @@ typedef struct {
     double h_next;         /* proposed next step; 0 means "choose one" */
     double h_previous;     /* last accepted step (Radau step-size predictor); 0 means none */
     double error_previous; /* error norm of that step; 0 means none */
+    double newton_rate;    /* Radau5: Newton's last rate as rate / (1 - rate); 0 means none */
 } OdeMemory;
 
 /* What happened during one call; message says why a call failed. */
