@@ -42,6 +42,7 @@ from fmubeam.fmu.codegen import (
     generate_equations,
     jacobian_pattern,
     model_dependencies,
+    second_order_half,
 )
 from fmubeam.fmu.config import CONFIG_HEADER, config_header
 from fmubeam.fmu.cost import BuildCost, check_build_cost, estimate_build_cost
@@ -221,7 +222,7 @@ def generate_unit_sources(
     groups = fmi3.fmi3_variables(variables) if fmi_version == 3 else []
     equations = generate_equations(model, identifier, derivatives=derivatives)
     dependencies = model_dependencies(model)
-    jacobian = jacobian_pattern(dependencies)
+    jacobian = jacobian_pattern(dependencies, second_order_half(model, dependencies))
     files = dict(wrapper_sources(fmi_version))
     files[METHODS_HEADER] = methods_header()
     files[f"{EQUATIONS_NAME}.c"] = equations.source

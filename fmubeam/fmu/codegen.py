@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from fmubeam.model.contract import Model
 
@@ -213,11 +214,34 @@ class JacobianPattern:
 
     rows: tuple[tuple[int, ...], ...]  # for each column j, the rows i with a nonzero
     colours: tuple[tuple[int, ...], ...]  # groups of columns, in order of evaluation
+    second_order: int = 0  # k > 0: x = (q, v), q' = v, k = n / 2 (see second_order_half)
 
 
-def jacobian_pattern(dependencies: ModelDependencies) -> JacobianPattern:
+def second_order_half(model: Model, dependencies: ModelDependencies) -> int:
+    """k when the states are x = (q, v) with k entries each and der(q) = v exactly (each of
+    the first k derivatives depends on its v alone and equals it at two random points),
+    else 0. The implicit solver then factors k x k matrices instead of 2k x 2k ones."""
+    n = len(dependencies.derivatives)
+    k = n // 2
+    if n == 0 or n % 2:
+        return 0
+    for i, equation in enumerate(dependencies.derivatives[:k]):
+        if equation.states != (k + i,) or equation.inputs or equation.parameters or equation.time:
+            return 0
+    arguments = [model.t, model.x, model.u, model.p]
+    difference = ca.Function("second_order", arguments, [model.xdot[:k] - model.x[k:]])
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        values = [rng.standard_normal(a.numel()) for a in arguments]
+        if np.any(np.asarray(difference(*values), dtype=float) != 0.0):
+            return 0
+    return k
+
+
+def jacobian_pattern(dependencies: ModelDependencies, second_order: int = 0) -> JacobianPattern:
     """The pattern of d xdot / dx from the dependencies, coloured greedily (columns with
-    most nonzeros first, each into the first colour it shares no row with)."""
+    most nonzeros first, each into the first colour it shares no row with);
+    ``second_order`` as :func:`second_order_half` found it."""
     count = len(dependencies.derivatives)
     rows: list[list[int]] = [[] for _ in range(count)]
     for i, equation in enumerate(dependencies.derivatives):
@@ -235,7 +259,9 @@ def jacobian_pattern(dependencies: ModelDependencies) -> JacobianPattern:
             colours.append([j])
             used.append(set(rows[j]))
     return JacobianPattern(
-        rows=tuple(tuple(r) for r in rows), colours=tuple(tuple(sorted(c)) for c in colours)
+        rows=tuple(tuple(r) for r in rows),
+        colours=tuple(tuple(sorted(c)) for c in colours),
+        second_order=second_order,
     )
 
 

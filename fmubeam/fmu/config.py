@@ -51,6 +51,8 @@ def _jacobian_lines(jacobian: JacobianPattern) -> list[str]:
         "/* sparsity of d xdot / dx (compressed columns) and the column colours of the",
         "   finite-difference Jacobian */",
         f"#define UNIT_JAC_COLORS {len(jacobian.colours)}",
+        "/* k > 0: the states are (q, v) with k each and der(q) = v (Radau5 factors k x k) */",
+        f"#define UNIT_SECOND_ORDER {jacobian.second_order}",
         _array("int", "unit_jac_colptr", [str(k) for k in colptr]),
         _array("int", "unit_jac_rows", [str(i) for rows in jacobian.rows for i in rows]),
         _array("int", "unit_jac_color_start", [str(k) for k in start]),

@@ -61,6 +61,8 @@ static const RadauTableau *radau_tableau(void) {
 
 typedef struct {
     int n;
+    int half;    /* x = (q, v) with q' = v: the n / 2 of ODE_PROBLEM second_order; 0: none */
+    double h_lu; /* the step of the factors */
     /* kept between calls (in the caller's memory) */
     double *jacobian;                      /* n x n */
     double *lu_real;                       /* n x n */
@@ -70,11 +72,15 @@ typedef struct {
     double *z, *w, *f_stage, *dw;  /* 3 x n each, stage-major */
     double *z_predicted;           /* 3 x n */
     double *y_new, *scale, *error, *stage, *ze, *b_re, *b_im; /* n each */
+    double *half_re, *half_im;                                /* n each */
 } RadauWork;
 
-static void radau_layout(int n, const MemoryArrays *a, double *work, RadauWork *rw) {
+static void radau_layout(const OdeProblem *problem, const MemoryArrays *a, double *work,
+                         RadauWork *rw) {
+    const int n = problem->n;
     double *next = work;
     rw->n = n;
+    rw->half = problem->second_order;
     rw->jacobian = a->jacobian;
     rw->lu_real = a->lu_real;
     rw->lu_complex_re = a->lu_complex_re;
@@ -92,26 +98,99 @@ static void radau_layout(int n, const MemoryArrays *a, double *work, RadauWork *
     rw->stage = next; next += n;
     rw->ze = next; next += n;
     rw->b_re = next; next += n;
-    rw->b_im = next;
+    rw->b_im = next; next += n;
+    rw->half_re = next; next += n;
+    rw->half_im = next;
 }
 
-/* Factor (mu_real/h) I - J and (mu_complex/h) I - J; returns 0 on success. */
+/*
+ * Factor (mu_real/h) I - J and (mu_complex/h) I - J; returns 0 on success. With x = (q, v)
+ * and q' = v (rw->half = k > 0), J = [0 I; A B] and (g I - J) [a; b] = [r1; r2] is
+ * b = g a - r1 with (g^2 I - g B - A) a = r2 + (g I - B) r1: the k x k matrices
+ * g^2 I - g B - A are factored instead (eight times fewer operations than 2k x 2k).
+ */
 static int radau_factor(const RadauTableau *tab, RadauWork *rw, double h, OdeReport *report) {
-    const int n = rw->n;
-    const size_t nn = (size_t)n * (size_t)n;
+    const int n = rw->n, k = rw->half;
+    const int m = k > 0 ? k : n;
+    const double g = tab->mu_real / h, gr = tab->mu_re / h, gi = tab->mu_im / h;
     report->factorizations++;
-    for (size_t k = 0; k < nn; k++) {
-        rw->lu_real[k] = -rw->jacobian[k];
-        rw->lu_complex_re[k] = -rw->jacobian[k];
-        rw->lu_complex_im[k] = 0.0;
+    rw->h_lu = h;
+    for (int j = 0; j < m; j++) {
+        for (int i = 0; i < m; i++) {
+            const size_t to = (size_t)i + (size_t)j * (size_t)m;
+            if (k > 0) { /* -A - g B and -A - (gr + i gi) B */
+                const double a = rw->jacobian[(size_t)(k + i) + (size_t)j * n];
+                const double b = rw->jacobian[(size_t)(k + i) + (size_t)(k + j) * n];
+                rw->lu_real[to] = -a - g * b;
+                rw->lu_complex_re[to] = -a - gr * b;
+                rw->lu_complex_im[to] = -gi * b;
+            } else {
+                rw->lu_real[to] = -rw->jacobian[to];
+                rw->lu_complex_re[to] = -rw->jacobian[to];
+                rw->lu_complex_im[to] = 0.0;
+            }
+        }
+        const size_t diagonal = (size_t)j * (size_t)(m + 1);
+        rw->lu_real[diagonal] += k > 0 ? g * g : g;
+        rw->lu_complex_re[diagonal] += k > 0 ? gr * gr - gi * gi : gr;
+        rw->lu_complex_im[diagonal] += k > 0 ? 2.0 * gr * gi : gi;
     }
-    for (int i = 0; i < n; i++) {
-        rw->lu_real[i + i * n] += tab->mu_real / h;
-        rw->lu_complex_re[i + i * n] += tab->mu_re / h;
-        rw->lu_complex_im[i + i * n] += tab->mu_im / h;
+    if (lu_factor_real(m, rw->lu_real, rw->pivot_real) != 0) return 1;
+    return lu_factor_complex(m, rw->lu_complex_re, rw->lu_complex_im, rw->pivot_complex);
+}
+
+/* B r1 (the rows k.. and columns k.. of the Jacobian) into out. */
+static void radau_times_b(const RadauWork *rw, const double *r1, double *out) {
+    const int n = rw->n, k = rw->half;
+    for (int i = 0; i < k; i++) out[i] = 0.0;
+    for (int j = 0; j < k; j++) {
+        const double *column = rw->jacobian + (size_t)(k + j) * n + k;
+        for (int i = 0; i < k; i++) out[i] += column[i] * r1[j];
     }
-    if (lu_factor_real(n, rw->lu_real, rw->pivot_real) != 0) return 1;
-    return lu_factor_complex(n, rw->lu_complex_re, rw->lu_complex_im, rw->pivot_complex);
+}
+
+/* b := ((mu_real/h) I - J)^-1 b with the factors of radau_factor. */
+static void radau_solve_real(const RadauTableau *tab, RadauWork *rw, double *b) {
+    const int k = rw->half;
+    if (k == 0) {
+        lu_solve_real(rw->n, rw->lu_real, rw->pivot_real, b);
+        return;
+    }
+    const double g = tab->mu_real / rw->h_lu;
+    double *r1 = b, *r2 = b + k, *bv = rw->half_re;
+    radau_times_b(rw, r1, bv);
+    for (int i = 0; i < k; i++) r2[i] += g * r1[i] - bv[i];
+    lu_solve_real(k, rw->lu_real, rw->pivot_real, r2); /* a, in r2 */
+    for (int i = 0; i < k; i++) {
+        const double a = r2[i];
+        r2[i] = g * a - r1[i];
+        r1[i] = a;
+    }
+}
+
+/* (re + i im) := ((mu_complex/h) I - J)^-1 (re + i im) with the factors of radau_factor. */
+static void radau_solve_complex(const RadauTableau *tab, RadauWork *rw, double *re, double *im) {
+    const int k = rw->half;
+    if (k == 0) {
+        lu_solve_complex(rw->n, rw->lu_complex_re, rw->lu_complex_im, rw->pivot_complex, re, im);
+        return;
+    }
+    const double gr = tab->mu_re / rw->h_lu, gi = tab->mu_im / rw->h_lu;
+    double *r1r = re, *r1i = im, *r2r = re + k, *r2i = im + k;
+    radau_times_b(rw, r1r, rw->half_re);
+    radau_times_b(rw, r1i, rw->half_im);
+    for (int i = 0; i < k; i++) {
+        r2r[i] += gr * r1r[i] - gi * r1i[i] - rw->half_re[i];
+        r2i[i] += gr * r1i[i] + gi * r1r[i] - rw->half_im[i];
+    }
+    lu_solve_complex(k, rw->lu_complex_re, rw->lu_complex_im, rw->pivot_complex, r2r, r2i);
+    for (int i = 0; i < k; i++) {
+        const double ar = r2r[i], ai = r2i[i];
+        r2r[i] = gr * ar - gi * ai - r1r[i];
+        r2i[i] = gr * ai + gi * ar - r1i[i];
+        r1r[i] = ar;
+        r1i[i] = ai;
+    }
 }
 
 /*
@@ -160,9 +239,8 @@ static int radau_newton(const OdeProblem *problem, const RadauTableau *tab, Rada
             rw->b_im[i] = tab->ti[2][0] * f0 + tab->ti[2][1] * f1 + tab->ti[2][2] * f2 -
                           (m_re * w2 + m_im * w1);
         }
-        lu_solve_real(n, rw->lu_real, rw->pivot_real, rw->error);
-        lu_solve_complex(n, rw->lu_complex_re, rw->lu_complex_im, rw->pivot_complex, rw->b_re,
-                         rw->b_im);
+        radau_solve_real(tab, rw, rw->error);
+        radau_solve_complex(tab, rw, rw->b_re, rw->b_im);
         memcpy(dw, rw->error, (size_t)n * sizeof(double));
         memcpy(dw + n, rw->b_re, (size_t)n * sizeof(double));
         memcpy(dw + 2 * n, rw->b_im, (size_t)n * sizeof(double));
@@ -220,7 +298,8 @@ static OdeStatus integrate_radau5(const OdeProblem *problem, const OdeSettings *
     const int n = problem->n;
     double *y = a->y, *f = a->f;
     RadauWork rw;
-    radau_layout(n, a, work, &rw);
+    radau_layout(problem, a, work, &rw);
+    rw.h_lu = memory->h_factorized;
     const double interval = t_end - t_start;
     const double h_max = settings->max_step > 0.0 ? settings->max_step
                          : settings->pass_end     ? INFINITY
@@ -337,7 +416,7 @@ static OdeStatus integrate_radau5(const OdeProblem *problem, const OdeSettings *
                             tab->e[2] * rw.z[2 * n + i]) / h;
                 rw.error[i] = f[i] + rw.ze[i];
             }
-            lu_solve_real(n, rw.lu_real, rw.pivot_real, rw.error);
+            radau_solve_real(tab, &rw, rw.error);
             error_scale(problem, settings, y, rw.y_new, rw.scale);
             error_norm = rms_norm(n, n, rw.error, rw.scale);
             safety = 0.9 * (2 * RADAU_NEWTON_MAXITER + 1) / (2 * RADAU_NEWTON_MAXITER + iterations);
@@ -345,7 +424,7 @@ static OdeStatus integrate_radau5(const OdeProblem *problem, const OdeSettings *
                 for (int i = 0; i < n; i++) rw.stage[i] = y[i] + rw.error[i];
                 if (evaluate_rhs(problem, report, t, rw.stage, rw.error) == 0) {
                     for (int i = 0; i < n; i++) rw.error[i] += rw.ze[i];
-                    lu_solve_real(n, rw.lu_real, rw.pivot_real, rw.error);
+                    radau_solve_real(tab, &rw, rw.error);
                     error_norm = rms_norm(n, n, rw.error, rw.scale);
                 } else {
                     error_norm = INFINITY;

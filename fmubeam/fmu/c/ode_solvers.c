@@ -266,8 +266,8 @@ static int finite_and_non_negative(double v) {
     return isfinite(v) && v >= 0.0;
 }
 
-static const char *ode_memory_problem(int n, const OdeMemory *m, const double *data,
-                                      const int *ints) {
+static const char *ode_memory_problem(int n, int second_order, const OdeMemory *m,
+                                      const double *data, const int *ints) {
     const size_t nn = (size_t)n * (size_t)n;
     const MemoryArrays a = memory_arrays(n, (double *)data, (int *)ints);
     if (m->method < ODE_METHOD_RK4 || m->method > ODE_METHOD_RADAU5 ||
@@ -295,9 +295,10 @@ static const char *ode_memory_problem(int n, const OdeMemory *m, const double *d
         if (!(m->h_factorized > 0.0) || !all_finite(3 * nn, a.lu_real)) {
             return "the solver's LU factors are not valid";
         }
-        for (int k = 0; k < n; k++) {
-            if (a.pivot_real[k] < k || a.pivot_real[k] >= n || a.pivot_complex[k] < k ||
-                a.pivot_complex[k] >= n) {
+        const int size = second_order > 0 ? second_order : n; /* of the factored matrices */
+        for (int k = 0; k < size; k++) {
+            if (a.pivot_real[k] < k || a.pivot_real[k] >= size || a.pivot_complex[k] < k ||
+                a.pivot_complex[k] >= size) {
                 return "a pivot of the solver's LU factors is out of range";
             }
         }
@@ -459,7 +460,7 @@ static void lu_solve_complex(int n, const double *re, const double *im, const in
  * ------------------------------------------------------------------------------------- */
 
 static size_t ode_work_size(int n) {
-    return 22 * (size_t)(n > 0 ? n : 1) + 16;
+    return 24 * (size_t)(n > 0 ? n : 1) + 16;
 }
 
 static OdeStatus ode_integrate(const OdeProblem *problem, const OdeSettings *settings,
@@ -472,6 +473,12 @@ static OdeStatus ode_integrate(const OdeProblem *problem, const OdeSettings *set
         return ODE_FAILURE;
     }
     if (problem->n == 0) return ODE_SUCCESS;
+    if (problem->second_order < 0 || (problem->second_order > 0 &&
+                                      2 * problem->second_order != problem->n)) {
+        set_message(report, "second_order = %d does not halve %d states",
+                    problem->second_order, problem->n);
+        return ODE_FAILURE;
+    }
     const MemoryArrays arrays = memory_arrays(problem->n, data, ints);
     switch (settings->method) {
         case ODE_METHOD_RK4:

@@ -40,6 +40,9 @@ typedef struct {
     OdeRhsFunction rhs;
     OdeJacobianFunction jacobian; /* needed by ODE_METHOD_RADAU5 only */
     const double *nominal;        /* state nominals: absolute tolerance of x[i] is atol*nominal[i] */
+    /* k > 0: x = (q, v) with n = 2 k and der(q) = v exactly, so that Radau5 factors k x k
+     * matrices instead of n x n; 0: no such structure */
+    int second_order;
 } OdeProblem;
 
 typedef struct {
@@ -114,9 +117,10 @@ static void ode_memory_restart(OdeMemory *memory);
  */
 static void ode_memory_continue(OdeMemory *memory);
 
-/* Why memory (e.g. read from a serialized state) cannot be used, or NULL if it can. */
-static const char *ode_memory_problem(int n, const OdeMemory *memory, const double *data,
-                                      const int *ints);
+/* Why memory (e.g. read from a serialized state) cannot be used, or NULL if it can
+ * (second_order as in OdeProblem). */
+static const char *ode_memory_problem(int n, int second_order, const OdeMemory *memory,
+                                      const double *data, const int *ints);
 
 /*
  * Advance from t_start to t_end; x (in/out) is the state at t_start on entry and at t_end

@@ -86,7 +86,8 @@ static const char *state_content_problem(Instance *inst, const UnitState *s) {
         isnan(s->stop_time)) {
         return "the FMU state is damaged: a solver setting is out of range";
     }
-    const char *memory = ode_memory_problem(UNIT_NX, &s->ode_memory, s->ode_data, s->ode_ints);
+    const char *memory = ode_memory_problem(UNIT_NX, UNIT_SECOND_ORDER, &s->ode_memory,
+                                            s->ode_data, s->ode_ints);
     if (memory) {
         snprintf(inst->problem, sizeof(inst->problem), "the FMU state is damaged: %s", memory);
         return inst->problem;

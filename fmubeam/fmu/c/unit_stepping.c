@@ -184,6 +184,7 @@ static UnitStatus do_step(Instance *inst, const char *f, double t0, double h, in
     problem.rhs = solver_rhs;
     problem.jacobian = solver_jacobian;
     problem.nominal = unit_state_nominal;
+    problem.second_order = UNIT_SECOND_ORDER;
     OdeSettings settings;
     settings.method = inst->s.solver_method;
     settings.substeps = inst->s.solver_substeps;
