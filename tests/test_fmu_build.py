@@ -562,3 +562,60 @@ def test_dense_matrix_products_are_accumulated_by_columns_and_exact(
     exact = expm(-b.T @ b * 2.0) @ x0.reshape(2, 7).T
     assert result["first"][-1] == pytest.approx(exact[0, 0], abs=1e-8)
     assert result["last"][-1] == pytest.approx(exact[6, 1], abs=1e-8)
+
+
+def oscillator_model(velocity_factor: float) -> tuple[Model, np.ndarray, np.ndarray]:
+    """q' = c v, v' = -K q - D v with dense K, D (3 modes): the model, its matrix and x0."""
+    rng = np.random.default_rng(5)
+    root = rng.standard_normal((3, 3))
+    stiffness, damping = root @ root.T + 3.0 * np.eye(3), 0.1 * np.eye(3) + 0.05 * root
+    x = ca.MX.sym("x", 6)
+    q, v = x[:3], x[3:]
+    xdot = ca.vertcat(
+        velocity_factor * v, -ca.mtimes(ca.DM(stiffness), q) - ca.mtimes(ca.DM(damping), v)
+    )
+    x0 = rng.standard_normal(6)
+    model = dataclasses.replace(
+        decay_model(name=f"oscillator{int(velocity_factor)}"),
+        x=x,
+        p=ca.MX.sym("p", 0),
+        xdot=xdot,
+        y=ca.vertcat(x[0], x[5]),
+        states=tuple(Variable(f"x{i}", float(x0[i])) for i in range(6)),
+        parameters=(),
+        outputs=(Variable("q0"), Variable("v2")),
+    )
+    zero, eye = np.zeros((3, 3)), np.eye(3)
+    matrix = np.block([[zero, velocity_factor * eye], [-stiffness, -damping]])
+    return model, matrix, x0
+
+
+@pytest.mark.parametrize("velocity_factor", [1.0, 2.0])
+def test_radau5_on_second_order_states_solves_the_half_size_systems(
+    fmu_cache_dir: Path, velocity_factor: float
+) -> None:
+    """der(q) = v is found (k = 3; der(q) = 2 v is not) and Radau5 with the k x k Newton
+    systems gives expm(A t) x0 to its tolerance, as the full systems do, with the exact
+    Newton matrix of a linear problem: at most two iterations (six right-hand sides) and
+    the one at the step's end per step."""
+    from scipy.linalg import expm
+
+    from fmubeam.fmu.codegen import model_dependencies, second_order_half
+    from fmubeam.runtime.simulate import UnitRunner
+
+    model, matrix, x0 = oscillator_model(velocity_factor)
+    expected_half = 3 if velocity_factor == 1.0 else 0
+    assert second_order_half(model, model_dependencies(model)) == expected_half
+    tight = SolverSettings(method=SolverMethod.RADAU5, rtol=1e-10, atol=1e-10)
+    path = build_fmu(model, cache_dir=fmu_cache_dir, solver=tight)
+    with UnitRunner(str(path), logging_on=True, keep_log=None) as runner:
+        runner.fmu.setDebugLogging(True, ["logSolver"])
+        result = runner.simulate(stop_time=2.0)
+        counts = [re.search(r"(\d+) steps, (\d+) rejected, (\d+) f,", r.message)
+                  for r in runner.log.records if "totals" not in r.message]  # fmt: skip
+    steps = sum(int(c.group(1)) + int(c.group(2)) for c in counts if c)
+    evaluations = sum(int(c.group(3)) for c in counts if c)
+    assert 0 < evaluations <= 7 * steps + len(counts)
+    exact = expm(matrix * 2.0) @ x0
+    assert result["q0"][-1] == pytest.approx(exact[0], abs=1e-8)
+    assert result["v2"][-1] == pytest.approx(exact[5], abs=1e-8)
