@@ -296,9 +296,10 @@ static const char *ode_memory_problem(int n, int second_order, const OdeMemory *
             return "the solver's LU factors are not valid";
         }
         const int size = second_order > 0 ? second_order : n; /* of the factored matrices */
-        for (int k = 0; k < size; k++) {
-            if (a.pivot_real[k] < k || a.pivot_real[k] >= size || a.pivot_complex[k] < k ||
-                a.pivot_complex[k] >= size) {
+        for (int k = 0; k < n; k++) { /* the pivots beyond size are never written: zero */
+            const int low = k < size ? k : 0, high = k < size ? size - 1 : 0;
+            if (a.pivot_real[k] < low || a.pivot_real[k] > high || a.pivot_complex[k] < low ||
+                a.pivot_complex[k] > high) {
                 return "a pivot of the solver's LU factors is out of range";
             }
         }
