@@ -20,13 +20,13 @@
  * make (norms scaled by atol + rtol |y|, as the error test's). Hairer & Wanner advise a
  * fraction between 0.01 and 0.1 (their RADAU5 stops at min(0.03, sqrt(r)) in the scale of
  * its internal r = 0.1 rtol^(2/3), that is at 0.1^1.5 = 0.032 in this scale for every
- * rtol below 1e-4); SciPy's Radau stops at min(0.03, sqrt(rtol)) in this scale, 1000 times
+ * rtol below 1e-4); SciPy's Radau stops at min(0.03, sqrt(rtol)) in this scale, 100 times
  * tighter than 0.01 at rtol 1e-8, which costs one or two iterations (three right-hand
  * sides each) per step for errors far below the step's. Measured on Kane's spin-up
  * (exact 4 + 3, rtol = atol = 1e-8, 20 s): 7007 right-hand sides with SciPy's rule, 4315
- * with 0.01, 4232 with 0.032, all 8e-9 m in tip.v from rtol 1e-12; the angular momentum
- * of a free hub over 200 s at rtol 1e-6 (kane 2 + 1) drifts by 3.1e-9, 2.3e-9 and 1.9e-8
- * of itself: 0.01 keeps the invariants as SciPy's rule did. */
+ * with 0.01, 4232 with 0.03; tip.v 8.4e-9, 9.2e-9 and 8.1e-9 m from rtol 1e-12; the
+ * angular momentum of a free hub over 200 s at rtol 1e-6 (kane 2 + 1) drifts by 3.1e-9,
+ * 2.3e-9 and 1.9e-8 of itself: 0.01 keeps the invariants as SciPy's rule did. */
 #define RADAU_NEWTON_TOL 0.01
 #define RADAU_MIN_FACTOR 0.2
 #define RADAU_MAX_FACTOR 10.0
