@@ -40,6 +40,9 @@ typedef struct {
     OdeRhsFunction rhs;
     OdeJacobianFunction jacobian; /* needed by ODE_METHOD_RADAU5 only */
     const double *nominal;        /* state nominals: absolute tolerance of x[i] is atol*nominal[i] */
+    /* k > 0: x = (q, v) with n = 2 k and der(q) = v exactly, so that Radau5 factors k x k
+     * matrices instead of n x n; 0: no such structure */
+    int second_order;
 } OdeProblem;
 
 typedef struct {
@@ -69,6 +72,7 @@ typedef struct {
     int jacobian;          /* Radau5: 0 none, 1 held, 2 evaluated at the current (t, y) */
     int factorized;        /* Radau5: LU factors for the step h_factorized and that Jacobian */
     int keep;              /* 1: the next start keeps the Jacobian, factors and predictor */
+    int rhs_pending;       /* Radau5: 1 while f(t, y) of the solution held is not yet evaluated */
     double t;              /* time of the solution held */
     double t_dense;        /* start of the last step */
     double h_dense;        /* its length */
@@ -76,6 +80,7 @@ typedef struct {
     double h_next;         /* proposed next step; 0 means "choose one" */
     double h_previous;     /* last accepted step (Radau step-size predictor); 0 means none */
     double error_previous; /* error norm of that step; 0 means none */
+    double newton_rate;    /* Radau5: Newton's last rate as rate / (1 - rate); 0 means none */
 } OdeMemory;
 
 /* What happened during one call; message says why a call failed. */
@@ -112,9 +117,10 @@ static void ode_memory_restart(OdeMemory *memory);
  */
 static void ode_memory_continue(OdeMemory *memory);
 
-/* Why memory (e.g. read from a serialized state) cannot be used, or NULL if it can. */
-static const char *ode_memory_problem(int n, const OdeMemory *memory, const double *data,
-                                      const int *ints);
+/* Why memory (e.g. read from a serialized state) cannot be used, or NULL if it can
+ * (second_order as in OdeProblem). */
+static const char *ode_memory_problem(int n, int second_order, const OdeMemory *memory,
+                                      const double *data, const int *ints);
 
 /*
  * Advance from t_start to t_end; x (in/out) is the state at t_start on entry and at t_end
