@@ -51,6 +51,13 @@ from fmubeam.model.modes import Modes
 from fmubeam.runtime.simulate import UnitRunner
 from fmubeam.studies.reference.converged import CASES as CONVERGED
 from fmubeam.studies.reference.converged import load_converged
+from fmubeam.studies.validation.report import (
+    KEPT_BEGIN,
+    KEPT_END,
+    RESPONSE_3D,
+    kept_section,
+    replace_section,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 # the prescribed spin-up cases of the converged reference: (beam preset, Ω_s)
@@ -288,12 +295,8 @@ def report(
 def write_floors(rows: list[Row], path: Path) -> None:
     """Put the floors table into ``path`` (docs/validation.md) between the markers its own
     generator keeps (:data:`fmubeam.studies.validation.report.KEPT_BEGIN`)."""
-    from fmubeam.studies.validation.report import KEPT_BEGIN, KEPT_END, kept_section
-
     load = os.getloadavg()
     section = [
-        KEPT_BEGIN,
-        "",
         "## What each formulation reaches: error against the number of modes",
         "",
         "Written by `benchmarks/accuracy.py` (tables per case and figure in",
@@ -314,14 +317,9 @@ def write_floors(rows: list[Row], path: Path) -> None:
         f"average at the end {load[0]:.1f}).",
         "",
         *summary(rows),
-        "",
-        KEPT_END,
     ]
     text = path.read_text(encoding="utf-8") if path.exists() else ""
-    old = kept_section(text)
-    if old:
-        text = text.replace(old, "")
-    path.write_text(text.rstrip("\n") + "\n\n" + "\n".join(section) + "\n", encoding="utf-8")
+    path.write_text(replace_section(text, (KEPT_BEGIN, KEPT_END), section), encoding="utf-8")
 
 
 # -- the exact unit of the shipped scene, free-hub drift, build and run costs -----------
@@ -606,7 +604,11 @@ def main() -> None:
         }
         extras_path.write_text(json.dumps(extras, indent=1))
     text = report(rows, modes, time.perf_counter() - started, extras)
-    (args.docs / "accuracy.md").write_text(text + "\n", encoding="utf-8")
+    accuracy = args.docs / "accuracy.md"
+    kept = (
+        kept_section(accuracy.read_text(encoding="utf-8"), RESPONSE_3D) if accuracy.exists() else ""
+    )
+    accuracy.write_text(text + "\n" + kept, encoding="utf-8")  # the 3D table's section stays
     write_floors(rows, args.docs / "validation.md")
     print(json.dumps({"rows": len(rows)}))
 

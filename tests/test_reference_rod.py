@@ -44,6 +44,20 @@ def test_small_static_deflections_follow_the_two_unequal_stiffnesses() -> None:
     assert w == pytest.approx(load * KANE.L**3 / (3 * beam.EI_w), rel=1e-6)
 
 
+def test_an_accelerated_origin_loads_the_beam_as_its_weight() -> None:
+    """A steady acceleration a of the hub origin across the beam is a uniform load −ρA a
+    and −m a on the tip body: v(L) = −ρA a L⁴/8EI − m a L³/3EI (Hermite elements give the
+    exact nodal deflection); a keeps v/L near 1e-5, so the nonlinearity stays below 1e-9."""
+    m = 5.0
+    beam = KANE.with_values(tip=TipBody(mass=m))
+    mesh = RodMesh(Rod(beam, GJ=GJ, rhoIp=RHO_IP), 0.0, 4)
+    a = 1e-5 * KANE.EI / (KANE.rhoA * KANE.L**3)
+    _, v, w, _ = mesh.tip(static_state(mesh, accel=(0.0, a, 0.0)))
+    L, EI = KANE.L, KANE.EI
+    assert v == pytest.approx(-KANE.rhoA * a * L**4 / (8 * EI) - m * a * L**3 / (3 * EI), rel=1e-6)
+    assert w == 0.0
+
+
 def test_torsional_frequency_of_a_shaft_with_a_tip_inertia() -> None:
     """(ωL/c) tan(ωL/c) = ρI_p L / I_tip, c = √(GJ/ρI_p): the panel of Kane's boom."""
     inertia = 2.25

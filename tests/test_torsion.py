@@ -1,7 +1,8 @@
 """Torsion in ``exact`` (fmubeam.model.twist) against closed forms and the 3D reference rod:
 the torsional frequency of a clamped shaft with a tip inertia, (ωL/c) tan(ωL/c) =
 ρI_p L / I_tip; the static tip twist of a beam whose offset tip body is pushed across the
-axis, T L / GJ; a spin-up with a panel off the axis against the converged rod (slow);
+axis, T L / GJ; a spin-up and a slew with a panel off the axis against the converged rod
+(slow);
 old models unchanged and bad requests refused."""
 
 from __future__ import annotations
@@ -20,8 +21,7 @@ from fmubeam.model.linear import equilibrium, linearize, operating_point
 from fmubeam.model.modes import Modes
 from fmubeam.model.tip import TipBody
 from fmubeam.runtime.oracle import simulate_model
-from fmubeam.studies.reference.rod import Rod
-from fmubeam.studies.reference.rod_run import converged_rod, hub_rates
+from fmubeam.studies.reference.motions import cases_3d
 from fmubeam.studies.scenes import parse_scene
 
 KANE = preset("kane1987")
@@ -110,33 +110,29 @@ def test_scenes_say_whether_torsion_is_rigid(caplog) -> None:
     assert (scene.beam.GJ, scene.beam.rhoIp, scene.modes.torsion) == (GJ, RHO_IP, 3)
 
 
+PANEL_CASES = [name for name, case in cases_3d().items() if case.torsion]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("stiffnesses", [(GJ, KANE.EI), (KANE.EI / 10, 10 * KANE.EI)])
-def test_spin_up_with_a_panel_off_the_axis_against_the_converged_rod(stiffnesses) -> None:
-    """Kane's spin-up (0–15 s) with a 5 kg panel 0.5 m above the axis, a closed tube
-    (GJ = EI/1.3) and an open section with unequal bending stiffnesses (GJ = EI/10,
-    EI_y = 10 EI_z): the converged 3D rod (4, 8, 16 elements; its estimated error 5.5e-6 m
-    in v, 3e-7 rad in twist) against exact with 6 + 6 bending, 3 axial and 4 twist
-    functions, within the targets 1e-5 m and 1e-4 rad (measured: 1.8e-6 m in v and
-    1.1e-8 rad; 1.3e-6 m in w and 1.2e-7 rad; the torsionally rigid unit was 1.5e-3 m and
-    1.9e-2 m off)."""
-    torsional, out_of_plane = stiffnesses
-    panel = TipBody(mass=5.0, offset=(0.0, 0.0, 0.5), inertia=(1.0, 0.5, 0.5))
-    beam = KANE.with_values(tip=panel, EI_w=out_of_plane)
-    hub = HubMotion(Omega_s=4.0)
-    truth = converged_rod(
-        Rod(beam, GJ=torsional, rhoIp=RHO_IP),
-        hub_rates(hub),
-        levels=((4, 0.02), (8, 0.01), (16, 0.005)),
-        t_end=15.0,
-        output_interval=0.05,
+@pytest.mark.parametrize("name", PANEL_CASES)
+def test_panel_off_the_axis_against_the_converged_rod(name: str) -> None:
+    """Kane's boom with a 5 kg panel 0.5 m above its axis, on the spin-up (0–15 s) and on
+    a rest-to-rest slew of 1 rad in 10 s about (1, 1, 1)/√3 (root 1 m from the hub's
+    centre), for a closed tube (GJ = EI/1.3), an open section (GJ = EI/10) and the open
+    section with EI_y = 10 EI_z: exact with 6 + 6 bending, 3 axial and 4 twist functions
+    against the converged 3D rod (4, 8, 16 elements, cached by content; its estimated
+    error at most 5.5e-6 m in v, 3e-7 rad in twist), within the targets 1e-5 m and
+    1e-4 rad (measured at most 1.8e-6 m and 1.2e-7 rad; a torsionally rigid unit is
+    1.5e-3 to 1.9e-2 m off on the spin-up)."""
+    case = cases_3d()[name]
+    truth = case.reference()
+    assert max(truth.error.values()) < 1e-5  # the reference is good enough to judge by
+    assert np.max(np.abs(truth.tip_twist)) > 1e-3  # the case twists the boom
+    model = case.model("exact", Modes(inplane=6, outofplane=6, axial=3, torsion=4))
+    result = simulate_model(
+        model, stop_time=case.t_end, output_interval=0.05, rtol=1e-10, atol=1e-10
     )
-    twisting = beam.with_values(GJ=torsional, rhoIp=RHO_IP)
-    modes = Modes(inplane=6, outofplane=6, axial=3, torsion=4)
-    model = build_model("exact", twisting, hub, modes)
-    result = simulate_model(model, stop_time=15.0, output_interval=0.05, rtol=1e-10, atol=1e-10)
-    assert np.max(np.abs(truth.tip_twist)) > 5e-3
-    for name in ("u", "v", "w"):
-        error = np.max(np.abs(result[f"tip.{name}"] - getattr(truth, f"tip_{name}")))
-        assert error < 1e-5, name
+    for output in ("tip.u", "tip.v", "tip.w"):
+        error = np.max(np.abs(result[output] - getattr(truth, output.replace(".", "_"))))
+        assert error < 1e-5, output
     assert np.max(np.abs(result["tip.twist"] - truth.tip_twist)) < 1e-4

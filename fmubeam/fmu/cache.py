@@ -18,7 +18,8 @@ CACHE_ENV = "FMUBEAM_CACHE"
 UNKNOWN_COMPILER = "unknown (built before the compiler was recorded)"
 # What fmubeam writes into a cache folder: what clear_cache removes, and nothing else.
 CACHE_SUFFIXES = (".fmu", ".sha256", ".lock")
-CACHE_FOLDERS = ("runtime", "shipped", "measurements")
+# references: the 3D rod's converged runs (fmubeam.studies.reference.rod_run)
+CACHE_FOLDERS = ("runtime", "shipped", "measurements", "references")
 LEFTOVER_PREFIXES = (".build-", ".copy-", ".sha-", ".stepper-")
 
 

@@ -22,7 +22,9 @@ U = ½∫(EA ε² + GJ κ₁² + EI_y κ₂² + EI_z κ₃²) dX with EI_z the i
 the out-of-plane ``EI_w`` of :class:`~fmubeam.model.beam.BeamProperties`. The kinetic
 energy T = ½∫ρA |ṙ + Ω × r|² + ρI_p ω₁² dX keeps the section's rotary inertia about its
 axis, ω₁ = Ω·t + φ̇ + (t₃ ṫ₂ − t₂ ṫ₃)/(1 + t₁) (the bending rotary inertia is left out,
-as in Euler–Bernoulli beams). Ω(t) is the hub's angular velocity in hub axes, prescribed.
+as in Euler–Bernoulli beams). Ω(t) is the hub's angular velocity in hub axes, prescribed,
+and a(t) the inertial acceleration of the hub origin in hub axes, which acts as the
+potential V = ∫ρA a·r dX (and m a·r of the tip body's centre).
 
 A rigid body at the tip (:class:`~fmubeam.model.tip.TipBody`) is clamped to the tip's
 material section D = [t, d₂, d₃]: its centre at r(L) + D e, its angular velocity
@@ -52,6 +54,7 @@ from fmubeam.studies.reference.integrators import BandedMatrix
 COORDINATES_PER_NODE = 8  # x, y, z, x', y', z', φ, φ'
 ELEMENT_COORDINATES = 16
 CLAMPED_DOFS = (0, 1, 2, 4, 5, 6)  # root position, the tangent's direction, root twist
+ZERO = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -214,13 +217,16 @@ class RodMesh:
             "qdd": ca.SX.sym("qdd", n),
             "Omega": ca.SX.sym("Omega", 3),
             "Omega_rate": ca.SX.sym("Omega_rate", 3),
+            "accel": ca.SX.sym("accel", 3),
         }
 
     @cached_property
-    def _element_energies(self) -> tuple[ca.SX, ca.SX]:
+    def _element_energies(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """(T, U, V) of one element, V = ∫ρA a·r dX the potential of the hub origin's
+        acceleration a (hub axes) in the hub frame."""
         beam, rod = self.rod.beam, self.rod
         s = self._symbols
-        T = U = 0
+        T = U = V = 0
         for weight, r, r_rate, a, a_rate, b, phi, phi_rate, phi_slope in self._element_fields(
             s["q"], s["qd"]
         ):
@@ -237,42 +243,45 @@ class RodMesh:
             T += weight * 0.5 * (beam.rhoA * ca.dot(velocity, velocity) + rod.rhoIp * spin**2)
             stiffness = (rod.GJ * kappa[0] ** 2, beam.EI_w * kappa[1] ** 2, beam.EI * kappa[2] ** 2)
             U += weight * 0.5 * (beam.EA * (norm - 1) ** 2 + sum(stiffness))
-        return T, U
+            V += weight * beam.rhoA * ca.dot(s["accel"], r)
+        return T, U, V
 
     @cached_property
     def element_function(self) -> ca.Function:
         """(q, q̇, q̈, Ω, Ω̇) of one element → (R, ∂R/∂q, ∂R/∂q̇, ∂R/∂q̈), mapped over all."""
         s = self._symbols
-        T, U = self._element_energies
-        inputs = [s["q"], s["qd"], s["qdd"], s["Omega"], s["Omega_rate"]]
-        residual = _lagrange_residual(T, U, *inputs)
+        T, U, V = self._element_energies
+        inputs = [s["q"], s["qd"], s["qdd"], s["Omega"], s["Omega_rate"], s["accel"]]
+        residual = _lagrange_residual(T, U + V, *inputs[:5])
         single = _linearised("rod_element", residual, inputs, s["q"], s["qd"], s["qdd"])
         return single.map(self.n_elements, "serial")
 
     @cached_property
     def element_residual(self) -> ca.Function:
         s = self._symbols
-        T, U = self._element_energies
-        inputs = [s["q"], s["qd"], s["qdd"], s["Omega"], s["Omega_rate"]]
-        residual = _lagrange_residual(T, U, *inputs)
+        T, U, V = self._element_energies
+        inputs = [s["q"], s["qd"], s["qdd"], s["Omega"], s["Omega_rate"], s["accel"]]
+        residual = _lagrange_residual(T, U + V, *inputs[:5])
         return ca.Function("rod_residual", inputs, [residual]).map(self.n_elements, "serial")
 
     @cached_property
     def element_energy_function(self) -> ca.Function:
         s = self._symbols
-        T, U = self._element_energies
+        T, U, _ = self._element_energies
         single = ca.Function("rod_energies", [s["q"], s["qd"], s["Omega"]], [T, U])
         return single.map(self.n_elements, "serial")
 
     @cached_property
-    def _body(self) -> tuple[ca.SX, list[ca.SX]] | None:
-        """T of the tip body in the tip node's coordinates, or None without a body."""
+    def _body(self) -> tuple[ca.SX, ca.SX, list[ca.SX]] | None:
+        """(T, V) of the tip body in the tip node's coordinates (V = m a·r of the hub
+        origin's acceleration a), or None without a body."""
         tip = self.rod.beam.tip
         if tip is None:
             return None
         n = COORDINATES_PER_NODE
         q, qd, qdd = (ca.SX.sym(name, n) for name in ("q", "qd", "qdd"))
         Omega, Omega_rate = ca.SX.sym("Omega", 3), ca.SX.sym("Omega_rate", 3)
+        accel = ca.SX.sym("accel", 3)
         t = q[3:6] / ca.norm_2(q[3:6])
         D = material_frame(t, q[6])
         D_rate = ca.reshape(ca.jtimes(ca.vec(D), q, qd), 3, 3)
@@ -282,21 +291,21 @@ class RodMesh:
         spin = D.T @ Omega + _vee(D.T @ D_rate)
         T = 0.5 * tip.mass * ca.dot(velocity, velocity)
         T += 0.5 * ca.dot(spin, ca.DM(tip.inertia) * spin)
-        return T, [q, qd, qdd, Omega, Omega_rate]
+        return T, tip.mass * ca.dot(accel, centre), [q, qd, qdd, Omega, Omega_rate, accel]
 
     @cached_property
     def body_function(self) -> ca.Function | None:
         if self._body is None:
             return None
-        T, inputs = self._body
-        residual = _lagrange_residual(T, ca.SX(0), *inputs)
+        T, V, inputs = self._body
+        residual = _lagrange_residual(T, V, *inputs[:5])
         return _linearised("tip_body", residual, inputs, *inputs[:3])
 
     @cached_property
     def body_energy_function(self) -> ca.Function | None:
         if self._body is None:
             return None
-        T, inputs = self._body
+        T, _, inputs = self._body
         return ca.Function("tip_body_energy", [inputs[0], inputs[1], inputs[3]], [T])
 
     # -- assembly ----------------------------------------------------------------------------
@@ -326,26 +335,27 @@ class RodMesh:
                     band[k + row - col, col] += body_matrix[i, j]
         return BandedMatrix(band)
 
-    def _element_inputs(self, q, qd, qdd, Omega, Omega_rate) -> list[np.ndarray]:
+    def _element_inputs(self, q, qd, qdd, *motion) -> list[np.ndarray]:
         dofs = self.element_dofs
-        return [q[dofs].T, qd[dofs].T, qdd[dofs].T, np.asarray(Omega), np.asarray(Omega_rate)]
+        return [q[dofs].T, qd[dofs].T, qdd[dofs].T, *(np.asarray(m) for m in motion)]
 
-    def residual(self, q, qd, qdd, Omega, Omega_rate) -> np.ndarray:
-        """R of every coordinate (the clamp's rows hold the clamp's reactions)."""
-        element = np.asarray(
-            self.element_residual(*self._element_inputs(q, qd, qdd, Omega, Omega_rate))
-        )
+    def residual(self, q, qd, qdd, Omega, Omega_rate, accel=ZERO) -> np.ndarray:
+        """R of every coordinate (the clamp's rows hold the clamp's reactions) under the hub
+        rates Ω, Ω̇ and the origin's acceleration ``accel`` (hub axes)."""
+        motion = (Omega, Omega_rate, accel)
+        element = np.asarray(self.element_residual(*self._element_inputs(q, qd, qdd, *motion)))
         total = np.bincount(self.element_dofs.ravel(), element.T.ravel(), minlength=self.n_dofs)
         if self.body_function is not None:
             tip = slice(self.n_dofs - COORDINATES_PER_NODE, self.n_dofs)
             total[tip] += np.asarray(
-                self.body_function(q[tip], qd[tip], qdd[tip], Omega, Omega_rate)[0]
+                self.body_function(q[tip], qd[tip], qdd[tip], *motion)[0]
             ).ravel()
         return total
 
-    def linearisation(self, q, qd, qdd, Omega, Omega_rate):
+    def linearisation(self, q, qd, qdd, Omega, Omega_rate, accel=ZERO):
         """(R, K, C, M) of the free coordinates, the Jacobians in band form."""
-        values = self.element_function(*self._element_inputs(q, qd, qdd, Omega, Omega_rate))
+        motion = (Omega, Omega_rate, accel)
+        values = self.element_function(*self._element_inputs(q, qd, qdd, *motion))
         element = np.asarray(values[0])
         n = ELEMENT_COORDINATES
         # A mapped 16×16 output is 16 × (16·n_elements), element e in columns 16e..16e+15.
@@ -356,7 +366,7 @@ class RodMesh:
         body = [None, None, None]
         if self.body_function is not None:
             tip = slice(self.n_dofs - COORDINATES_PER_NODE, self.n_dofs)
-            out = self.body_function(q[tip], qd[tip], qdd[tip], Omega, Omega_rate)
+            out = self.body_function(q[tip], qd[tip], qdd[tip], *motion)
             total[tip] += np.asarray(out[0]).ravel()
             body = [np.asarray(m) for m in out[1:]]
         bands = [self._band(m, b) for m, b in zip(matrices, body, strict=True)]
@@ -393,12 +403,14 @@ class RodMesh:
 def static_state(
     mesh: RodMesh,
     *,
-    Omega: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    Omega: tuple[float, float, float] = ZERO,
+    accel: tuple[float, float, float] = ZERO,
     tip_load: np.ndarray | None = None,
     tolerance: float = 1e-12,
     max_iterations: int = 50,
 ) -> np.ndarray:
-    """Full coordinates of the equilibrium in steady spin Ω (hub axes) under a load
+    """Full coordinates of the equilibrium in steady spin Ω (hub axes), the origin
+    accelerated steadily by ``accel``, under a load
     ``tip_load`` on the tip node's eight coordinates (generalised forces: a force on
     r(L), a torque T about the axis on φ(L))."""
     q = mesh.undeformed()
@@ -407,7 +419,7 @@ def static_state(
     applied = np.zeros(mesh.n_dofs)
     applied[-COORDINATES_PER_NODE:] = load
     for _ in range(max_iterations):
-        residual, K, _, _ = mesh.linearisation(q, zero, zero, Omega, (0.0, 0.0, 0.0))
+        residual, K, _, _ = mesh.linearisation(q, zero, zero, Omega, ZERO, accel)
         residual = residual - applied[mesh.free_dofs]
         dense = _dense(K)
         step = np.linalg.solve(dense, -residual)

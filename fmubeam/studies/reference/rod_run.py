@@ -7,27 +7,36 @@ prescribed hub, and their refinement study.
 - :func:`converged_rod`: mesh and step refined together by 2 each level, with the observed
   order and the Richardson estimate of the finest run's error for every output
   (:func:`~fmubeam.studies.reference.estimates.richardson`), so a result says how far it
-  may be from the exact solution of the rod's equations.
+  may be from the exact solution of the rod's equations;
+- :func:`cached_converged_rod`: the same, kept in the unit cache's ``references/`` folder
+  under a key of its content (the rod, the levels, the options, the motion sampled every millisecond and
+  the source of the rod's modules), so tests and benchmarks compute a case once.
 """
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import json
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from fmubeam.fmu import default_cache_dir
 from fmubeam.model.hub import SPINUP, HubMotion, kane_spinup
 from fmubeam.studies.reference.estimates import richardson
 from fmubeam.studies.reference.integrators import BandedLU, RadauIIA, RadauStepper
 from fmubeam.studies.reference.rod import COORDINATES_PER_NODE, Rod, RodMesh
 
-# t → (Ω, Ω̇), the hub's angular velocity and acceleration in hub axes.
-HubRates = Callable[[float], tuple[np.ndarray, np.ndarray]]
+# t → (Ω, Ω̇, a): the hub's angular velocity and acceleration and the inertial acceleration
+# of its origin, all in hub axes.
+HubRates = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 OUTPUTS = ("tip_u", "tip_v", "tip_w", "tip_twist")
+ZERO = np.zeros(3)
 NOMINAL_ORDER = 4.0  # cubic Hermite elements (h⁴) refined with Radau IIA 5 (dt⁵)
 
 
@@ -54,16 +63,17 @@ class RodResult:
 
 
 def hub_rates(hub: HubMotion) -> HubRates:
-    """Ω(t), Ω̇(t) about the hub z axis of a planar hub motion (``spinup`` or ``constant``)."""
+    """Ω(t), Ω̇(t) about the hub z axis of a planar hub motion (``spinup`` or ``constant``),
+    the origin at rest."""
     if hub.type is SPINUP:
 
-        def rates(t: float) -> tuple[np.ndarray, np.ndarray]:
+        def rates(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             _, omega, alpha = kane_spinup(t, hub.Omega_s, hub.T_s)
-            return np.array([0.0, 0.0, float(omega)]), np.array([0.0, 0.0, float(alpha)])
+            return np.array([0.0, 0.0, float(omega)]), np.array([0.0, 0.0, float(alpha)]), ZERO
 
         return rates
     if hub.kind == "constant":
-        return lambda t: (np.array([0.0, 0.0, hub.Omega]), np.zeros(3))
+        return lambda t: (np.array([0.0, 0.0, hub.Omega]), ZERO, ZERO)
     raise ValueError(
         f"the 3D rod takes a hub kind 'spinup' or 'constant', or rates(t) for any other "
         f"motion; got {hub.kind!r}"
@@ -89,7 +99,7 @@ def simulate_rod(
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     if not callable(rates):
-        raise ValueError(f"rates must be a callable t -> (Omega, Omega_rate), got {rates!r}")
+        raise ValueError(f"rates must be a callable t -> (Omega, Omega_rate, accel), got {rates!r}")
     started = time.perf_counter()
     mesh = RodMesh(rod, float(R), int(n_elements))
     clamp = mesh.undeformed()
@@ -99,12 +109,10 @@ def simulate_rod(
         return mesh.full(z, np.zeros(mesh.n_dofs) if clamp_value is None else clamp_value)
 
     def equations(z, zd, zdd, t):
-        Omega, Omega_rate = rates(t)
-        return mesh.residual(full(z, clamp), full(zd), full(zdd), Omega, Omega_rate)[free]
+        return mesh.residual(full(z, clamp), full(zd), full(zdd), *rates(t))[free]
 
     def exact_linearisation(z, zd, zdd, t):
-        Omega, Omega_rate = rates(t)
-        return mesh.linearisation(full(z, clamp), full(zd), full(zdd), Omega, Omega_rate)
+        return mesh.linearisation(full(z, clamp), full(zd), full(zdd), *rates(t))
 
     frozen = {"steps": 0, "matrices": None}
 
@@ -188,3 +196,43 @@ def converged_rod(
         finest.orders[key], finest.error[key] = richardson(changes, NOMINAL_ORDER)
     finest.wall_time = sum(run.wall_time for run in runs)
     return finest
+
+
+def _content_key(rod: Rod, rates: HubRates, levels, options: dict) -> str:
+    """sha256 of everything a converged run depends on."""
+    digest = hashlib.sha256()
+    digest.update(repr((rod, levels, sorted(options.items()))).encode())
+    for t in np.arange(0.0, float(options.get("t_end", 30.0)) + 5e-4, 1e-3):
+        for value in rates(float(t)):
+            digest.update(np.asarray(value, dtype=float).tobytes())
+    here = Path(__file__).resolve().parent
+    for module in ("rod.py", "rod_run.py", "integrators.py", "element.py", "estimates.py"):
+        digest.update((here / module).read_bytes())
+    return digest.hexdigest()[:24]
+
+
+def cached_converged_rod(
+    rod: Rod,
+    rates: HubRates,
+    *,
+    levels: tuple[tuple[int, float], ...] = ((8, 0.02), (16, 0.01), (32, 0.005)),
+    cache_dir: Path | None = None,
+    **options: float,
+) -> RodResult:
+    """:func:`converged_rod`, read from ``cache_dir`` (default: ``references/`` in the unit
+    cache, :func:`fmubeam.fmu.default_cache_dir`, which ``fmubeam cache clear`` empties)
+    when a run of the same content is there, else computed and stored."""
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir() / "references"
+    path = folder / f"{_content_key(rod, rates, levels, options)}.npz"
+    arrays = ("t", *OUTPUTS, "kinetic_energy", "strain_energy")
+    if path.is_file():
+        with np.load(path) as data:
+            meta = json.loads(str(data["meta"]))
+            return RodResult(**{k: data[k] for k in arrays}, **meta)
+    result = converged_rod(rod, rates, levels=levels, **options)
+    meta = {k: getattr(result, k) for k in ("n_elements", "dt", "wall_time", "error", "orders")}
+    folder.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(f".{time.time_ns()}.npz")
+    np.savez(partial, meta=json.dumps(meta), **{k: getattr(result, k) for k in arrays})
+    partial.replace(path)  # whole files only, if two runs store the same case
+    return result

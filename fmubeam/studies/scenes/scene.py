@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
+import casadi as ca
 import numpy as np
 
 from fmubeam.fmu.solver import SolverSettings
@@ -35,19 +36,26 @@ class Signal:
     kind: str
     settings: tuple[tuple[str, object], ...]
 
-    def __call__(self, t: np.ndarray) -> np.ndarray:
-        t = np.asarray(t, dtype=float)
+    def __call__(self, t: np.ndarray | ca.MX) -> np.ndarray | ca.MX:
+        """The signal at times ``t``: numbers, an array, or a CasADi symbol (every kind but
+        a table), so that a model can take the signal as a closed form of time."""
+        symbolic = isinstance(t, ca.MX | ca.SX)
+        sin, cos = (ca.sin, ca.cos) if symbolic else (np.sin, np.cos)
+        t = t if symbolic else np.asarray(t, dtype=float)
         s = dict(self.settings)
         if self.kind == "constant":
-            return np.full(t.shape, s["value"])
+            return s["value"] + 0 * t if symbolic else np.full(t.shape, s["value"])
         if self.kind == SPINUP.name:
             _, omega, alpha = kane_spinup(t, s["Omega_s"], s["T_s"])
             return s["scale"] * (alpha if s["derivative"] else omega)
         if self.kind == "sine":
             phase = s["frequency"] * t + s["phase"]
             if s["derivative"]:
-                return s["amplitude"] * s["frequency"] * np.cos(phase)
-            return s["offset"] + s["amplitude"] * np.sin(phase)
+                return s["amplitude"] * s["frequency"] * cos(phase)
+            return s["offset"] + s["amplitude"] * sin(phase)
+        if symbolic:
+            raise ValueError("a table signal has no closed form of time (allowed: "
+                             "constant, spinup, sine)")  # fmt: skip
         return np.interp(t, s["time"], s["value"])
 
     def integral(self, t: np.ndarray) -> np.ndarray:

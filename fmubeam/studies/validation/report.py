@@ -441,22 +441,41 @@ def write_report(
         lines.append("")
     lines += _frequency_section(study, figures, figure_format)
     path = out_dir / "validation.md"
-    kept = kept_section(path.read_text(encoding="utf-8")) if path.exists() else ""
+    kept = kept_sections(path.read_text(encoding="utf-8")) if path.exists() else ""
     path.write_text("\n".join(lines) + "\n" + kept, encoding="utf-8")
     return path
 
 
-# A section another generator writes into validation.md (benchmarks/accuracy.py: every
-# formulation's floor against the number of modes); rewriting the report keeps it.
+# Sections other generators write into validation.md and accuracy.md (benchmarks/accuracy.py:
+# every formulation's floor against the number of modes; benchmarks/response_3d.py: the 3D
+# time-response table, in both files); rewriting a report keeps them.
 KEPT_BEGIN, KEPT_END = "<!-- accuracy floors: begin -->", "<!-- accuracy floors: end -->"
+RESPONSE_3D = ("<!-- 3D time response: begin -->", "<!-- 3D time response: end -->")
+KEPT_SECTIONS = ((KEPT_BEGIN, KEPT_END), RESPONSE_3D)
 
 
-def kept_section(text: str) -> str:
-    """The marked section of ``text`` with its markers (and a newline), or ""."""
-    start, end = text.find(KEPT_BEGIN), text.find(KEPT_END)
+def kept_section(text: str, markers: tuple[str, str] = (KEPT_BEGIN, KEPT_END)) -> str:
+    """The section of ``text`` between ``markers`` with them (and a newline), or ""."""
+    begin, end_marker = markers
+    start, end = text.find(begin), text.find(end_marker)
     if start < 0 or end < start:
         return ""
-    return "\n" + text[start : end + len(KEPT_END)] + "\n"
+    return "\n" + text[start : end + len(end_marker)] + "\n"
+
+
+def kept_sections(text: str) -> str:
+    """Every marked section of ``text`` (:data:`KEPT_SECTIONS`), in that order."""
+    return "".join(kept_section(text, markers) for markers in KEPT_SECTIONS)
+
+
+def replace_section(text: str, markers: tuple[str, str], lines: list[str]) -> str:
+    """``text`` with its section between ``markers`` replaced by ``lines`` (wrapped in the
+    markers), or with them appended when it has none."""
+    old = kept_section(text, markers)
+    if old:
+        text = text.replace(old, "")
+    section = "\n".join([markers[0], "", *lines, "", markers[1]])
+    return text.rstrip("\n") + "\n\n" + section + "\n"
 
 
 def _frequency_section(study: Study, figures: Path, figure_format: str) -> list[str]:
