@@ -7,7 +7,8 @@ it foreshortening (the stretch is 2.3e-4 m): an axial tip output without the
 foreshortening is off by its whole size. A formulation with both a stretch and the
 foreshortening is off only by its bending error carried through the slope,
 δu ≈ v'(L)·δv ≈ 1.5 (v/L)·δv ≈ 1.2e-5 m for the 2e-4 m of four functions, which sets the
-tolerance 2e-5 m (0.2 % of the peak).
+tolerance 2e-5 m (0.2 % of the peak). Out of the plane of spin too: a slew about a skew
+axis against the 3D rod, for every formulation.
 """
 
 from __future__ import annotations
@@ -16,10 +17,13 @@ import numpy as np
 import pytest
 
 from fmubeam.model.assembly import build_model
+from fmubeam.model.formulations import KEYS
 from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
 from fmubeam.runtime.oracle import simulate_model
 from fmubeam.studies.reference.converged import load_converged
+from fmubeam.studies.reference.motions import KANE, RHO_IP, SLEW, STIFF_TORSION, Case3d
+from fmubeam.studies.reference.rod import Rod
 
 WITH_STRETCH_AND_FORESHORTENING = ("kane", "laskin", "exact")
 
@@ -73,3 +77,45 @@ def test_loads_and_energies_mean_what_the_reference_means(key: str) -> None:
     tolerance = 2 * relative_error("tip.v") + 1e-6
     for name in LOADS_AND_ENERGIES:
         assert relative_error(name) < tolerance, name
+
+
+SLEW_CASE = Case3d(
+    "slew of the bare boom",
+    Rod(KANE, GJ=STIFF_TORSION * KANE.EI, rhoIp=RHO_IP),
+    SLEW,
+    t_end=10.0,
+    R=1.0,
+    torsion=False,
+    nominal_spin=0.0,
+)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key", KEYS)
+def test_tip_outputs_in_and_out_of_plane_mean_the_rods(key: str) -> None:
+    """Kane's boom on a rest-to-rest slew of 1 rad in 10 s about the hub axis
+    (1, 1, 1)/√3, root 1 m from the hub's centre: every formulation's tip.u, tip.v and
+    tip.w (those it has) against the converged 3D rod with a torsionally stiff section
+    (GJ = 1000 EI), the deflection in the plane of spin and out of it alike. An output
+    of another meaning (another axis or sign, the stretch without the foreshortening) is
+    off by its whole size; the slew turns at most 0.2 rad/s, against 2.3 rad/s of the
+    first bending mode, so where the formulations differ (the centrifugal stiffening,
+    (Ω/ω₁)² ≈ 1 %) and their bending error with 4 functions stay below 5 % of each
+    output's peak. ``conventional``'s tip.u is left out: its u is the displacement of
+    linear elasticity, whose strain u' never feels the bending, so the model has no
+    foreshortening to give (its value, the stretch alone, is the model's error, shown in
+    the 3D table of docs/validation.md). The tip twist is checked against the same rod by
+    tests/test_torsion.py."""
+    truth = SLEW_CASE.reference()
+    assert np.max(np.abs(truth.tip_v)) > 1e-2 and np.max(np.abs(truth.tip_w)) > 1e-2
+    assert np.max(np.abs(truth.tip_u)) > 1e-4  # the foreshortening this test is about
+    model = SLEW_CASE.model(key, Modes(inplane=4, outofplane=4, axial=3))
+    result = simulate_model(model, stop_time=SLEW_CASE.t_end, output_interval=0.05)
+    checked = [name for name in ("tip.u", "tip.v", "tip.w") if name in model.output_names]
+    if key == "conventional":
+        checked.remove("tip.u")
+    assert {"tip.v", "tip.w"} <= set(checked)
+    for name in checked:
+        expected = getattr(truth, name.replace(".", "_"))
+        error = np.max(np.abs(result[name] - expected))
+        assert error < 0.05 * np.max(np.abs(expected)), name

@@ -136,7 +136,8 @@ def _scaled(rate: Callable, factor: float, derivative: bool, t):
 class Case3d:
     """One 3D case: the ``rod`` (beam, tip body, GJ, ρI_p) clamped at ``R`` on a hub moving
     by ``motion`` over 0–``t_end`` s; ``torsion``: whether its twist is part of the case
-    (False: a torsionally stiff rod stands for the rigid section of the units)."""
+    (False: a torsionally stiff rod stands for the rigid section of the units);
+    ``nominal_spin``: the spin rate about z the motion ends at."""
 
     name: str
     rod: Rod
@@ -144,10 +145,11 @@ class Case3d:
     t_end: float
     R: float = 0.0
     torsion: bool = True
+    nominal_spin: float = 4.0  # the final spin rate (likins' steady load is taken at it)
 
     @property
     def hub(self) -> HubMotion:
-        return HubMotion(kind="input3d", R=self.R)
+        return HubMotion(kind="input3d", R=self.R, Omega_s=self.nominal_spin)
 
     def reference(self, cache_dir=None) -> RodResult:
         """The converged rod (levels :data:`LEVELS`, output every 0.05 s), from the cache
@@ -201,10 +203,12 @@ def cases_3d(scene_motion: BaseMotion | None = None) -> dict[str, Case3d]:
     stiff = Rod(KANE, GJ=STIFF_TORSION * KANE.EI, rhoIp=RHO_IP)
     cases = [Case3d("spin-up rolling about the beam", stiff, ROLLING_SPINUP, 15.0, torsion=False)]
     if scene_motion is not None:
-        cases.append(Case3d("3D base-motion scene", stiff, scene_motion, 20.0, torsion=False))
+        scene = Case3d("3D base-motion scene", stiff, scene_motion, 20.0, torsion=False)
+        cases.append(replace(scene, nominal_spin=float(scene_motion.rates()(20.0)[0][2])))
     for label, motion, R in (("spin-up", SPINUP_4, 0.0), ("slew", SLEW, 1.0)):
         for section, (GJ, EI_y) in SECTIONS.items():
             beam = KANE.with_values(tip=PANEL, EI_w=EI_y)
             rod = Rod(beam, GJ=GJ, rhoIp=RHO_IP)
-            cases.append(Case3d(f"panel {label}, {section}", rod, motion, 15.0, R=R))
+            spin = float(motion.rates()(15.0)[0][2])
+            cases.append(Case3d(f"panel {label}, {section}", rod, motion, 15.0, R, True, spin))
     return {case.name: case for case in cases}
