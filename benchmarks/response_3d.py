@@ -12,7 +12,9 @@ is :func:`~fmubeam.studies.reference.rod_run.converged_rod` at (4, 0.02 s), (8, 
 of time (:meth:`~fmubeam.studies.reference.motions.BaseMotion.prescribe`) and runs by
 CasADi's IDAS at rtol = atol = 1e-10 (not a compiled unit), so its error is the model's.
 A formulation without an output shows "—"; one without torsion is compared as it is on
-the twisting cases (its error is what neglecting torsion costs).
+the twisting cases (its error is what neglecting torsion costs); `exact` with torsion runs
+on the twisting cases only (the others stand for a torsionally rigid section, whose
+twist modes, at GJ = 1000 EI, would only make its run stiff).
 
 The one table goes into benchmarks/results/response_3d.md and, between its markers, into
 docs/validation.md and docs/accuracy.md (``--update-results``).
@@ -66,7 +68,9 @@ def units() -> list[tuple[str, str, Modes]]:
 
 
 def cell(case: Case3d, truth, formulation: str, modes: Modes) -> str:
-    """"u / v / w / twist (s)": the largest |error| of each tip output and the run time."""
+    """ "u / v / w / twist (s)": the largest |error| of each tip output and the run time."""
+    if modes.torsion and not case.torsion:
+        return "— (rigid section)"  # the case stands for a torsionally rigid beam
     try:
         model = case.model(formulation, modes)
         started = time.process_time()

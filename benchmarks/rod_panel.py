@@ -6,12 +6,15 @@ the axis with that offset. The spin-up's tangential acceleration of the offset c
 twists the boom. Cases: a closed tube (GJ = EI/1.3), an open section (GJ = EI/10), the
 open section with EI_y = 10 EI_z, and a torsionally stiff boom (GJ = 1000 EI, the
 torsionally rigid limit). Each is :func:`fmubeam.studies.reference.rod_run.converged_rod`
-over 0–15 s at (4, 0.02 s), (8, 0.01 s), (16, 0.005 s) with its estimated errors; the
+over 0–15 s at (4, 0.02 s), (8, 0.01 s), (16, 0.005 s) with its estimated errors (cached
+by content: the cases are those of :mod:`fmubeam.studies.reference.motions`, which
+``python -m benchmarks response_3d`` computes too); the
 table (written to benchmarks/results/rod_panel.md) gives the peaks, the estimated
 errors and how far torsion moves the tip from the torsionally stiff boom, and a second
 table the units' max |error| of tip v and w against each (``exact`` 6 + 6 and ``kane``
 4 + 4 without torsion, ``exact`` 6 + 6 with 4 twist functions, which also gives its
-tip.twist error) with their run times (CasADi IDAS at 1e-10).
+tip.twist error) with their run times (CasADi IDAS at 1e-10; the spin-up prescribed as
+closed forms of time to the general hub motion).
 
     python -m benchmarks rod_panel
 """
@@ -26,40 +29,39 @@ import time
 import numpy as np
 
 from benchmarks.outputs import RESULTS_DIR
-from fmubeam.model.assembly import build_model
-from fmubeam.model.beam import preset
-from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
-from fmubeam.model.tip import TipBody
 from fmubeam.runtime.oracle import simulate_model
+from fmubeam.studies.reference.motions import (
+    KANE,
+    LEVELS,
+    PANEL,
+    RHO_IP,
+    SPINUP_4,
+    STIFF_TORSION,
+    Case3d,
+    cases_3d,
+)
 from fmubeam.studies.reference.rod import Rod
-from fmubeam.studies.reference.rod_run import OUTPUTS, converged_rod, hub_rates
+from fmubeam.studies.reference.rod_run import OUTPUTS
 
 RESULTS = RESULTS_DIR / "rod_panel.md"
-LEVELS = ((4, 0.02), (8, 0.01), (16, 0.005))
 T_END = 15.0
 
 
-def cases() -> dict[str, Rod]:
-    kane = preset("kane1987")
-    panel = TipBody(mass=5.0, offset=(0.0, 0.0, 0.5), inertia=(1.0, 0.5, 0.5))
-    beam = kane.with_values(tip=panel)
-    rho_ip = 2 * kane.rhoA * kane.EI / kane.EA  # a thin tube: ρA · 2I/A
-    return {
-        "GJ = EI/1.3": Rod(beam, GJ=kane.EI / 1.3, rhoIp=rho_ip),
-        "GJ = EI/10": Rod(beam, GJ=kane.EI / 10, rhoIp=rho_ip),
-        "GJ = EI/10, EI_y = 10 EI_z": Rod(
-            beam.with_values(EI_w=10 * kane.EI), GJ=kane.EI / 10, rhoIp=rho_ip
-        ),
-        "GJ = 1000 EI": Rod(beam, GJ=1000 * kane.EI, rhoIp=rho_ip),
-    }
+def cases() -> dict[str, Case3d]:
+    """The panel spin-up cases of :func:`~fmubeam.studies.reference.motions.cases_3d` and
+    the torsionally stiff boom, by their section."""
+    prefix = "panel spin-up, "
+    chosen = {n[len(prefix) :]: c for n, c in cases_3d().items() if n.startswith(prefix)}
+    stiff = Rod(KANE.with_values(tip=PANEL), GJ=STIFF_TORSION * KANE.EI, rhoIp=RHO_IP)
+    chosen["GJ = 1000 EI"] = Case3d("panel spin-up, GJ = 1000 EI", stiff, SPINUP_4, T_END)
+    return chosen
 
 
 def main() -> None:
-    rates = hub_rates(HubMotion(Omega_s=4.0))
     runs = {}
-    for name, rod in cases().items():
-        runs[name] = converged_rod(rod, rates, levels=LEVELS, t_end=T_END, output_interval=0.05)
+    for name, case in cases().items():
+        runs[name] = case.reference()  # cached by content
         run = runs[name]
         print(name, f"{run.wall_time:.0f} s", {k: f"{run.error[k]:.1e}" for k in OUTPUTS})
     stiff = runs["GJ = 1000 EI"]
@@ -100,14 +102,7 @@ def main() -> None:
     for key, modes in units:
         cells = []
         for name, run in runs.items():
-            rod = cases()[name]
-            beam, outputs = rod.beam, ["tip.v", "tip.w"]
-            if modes.torsion:
-                beam, outputs = (
-                    beam.with_values(GJ=rod.GJ, rhoIp=rod.rhoIp),
-                    [*outputs, "tip.twist"],
-                )
-            model = build_model(key, beam, HubMotion(Omega_s=4.0), modes, outputs=outputs)
+            model = cases()[name].model(key, modes)
             started = time.perf_counter()
             result = simulate_model(
                 model, stop_time=T_END, output_interval=0.05, rtol=1e-10, atol=1e-10

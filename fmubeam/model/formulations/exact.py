@@ -109,10 +109,16 @@ with a tip inertia, (ωL/c) tan(ωL/c) = ρI_p L / I_tip, within 1e-11 with 4 tw
 T L / GJ to 1e-7; Kane's spin-up with a 5 kg panel 0.5 m above the axis against the
 converged 3D rod (estimated error 5.5e-6 m in v), 6 + 6 bending and 4 twist functions:
 for GJ = EI/1.3 tip.v 1.8e-6 m, tip.w 5.9e-8 m, tip.u 1.7e-7 m, tip.twist 1.1e-8 rad (peak
-9.5e-3 rad); for GJ = EI/10 with EI_y = 10 EI_z 1.0e-6 m, 1.3e-6 m, 1.1e-7 m and 1.2e-7 rad
+9.5e-3 rad); for GJ = EI/10 1.8e-6 m, 5.9e-8 m, 1.7e-7 m and 6.1e-8 rad (peak 0.079 rad);
+for GJ = EI/10 with EI_y = 10 EI_z 1.0e-6 m, 1.3e-6 m, 1.1e-7 m and 1.2e-7 rad
 (peak 0.092 rad), where with the shaft modes and ξ alone w was 1.4e-4 m off (1.0e-5 m with
 8 twist functions): the torque that (EI_y − EI_z) κ₂κ₃ spreads along the span is what
-ξ − ξ²/2 takes (``tests/test_torsion.py``).
+ξ − ξ²/2 takes. On a rest-to-rest slew of 1 rad in 10 s about the hub axis (1, 1, 1)/√3
+with the root 1 m from the hub's centre (0–15 s, the motion prescribed as closed forms of
+time, :mod:`fmubeam.studies.reference.motions`) the same basis is within 8.1e-8 m (v),
+5.0e-8 m (w) and 1.0e-7 rad (twist, peak 1.3e-3 rad) for GJ = EI/1.3, 8.4e-8 m, 5.0e-8 m
+and 9.5e-8 rad (peak 9.5e-3 rad) for GJ = EI/10, and 1.1e-7 m, 1.2e-8 m and 1.1e-7 rad
+(peak 9.1e-3 rad) with EI_y = 10 EI_z; tip.u within 7e-10 m (``tests/test_torsion.py``).
 """
 
 from .base import Formulation, register
