@@ -13,8 +13,8 @@ table (written to benchmarks/results/rod_panel.md) gives the peaks, the estimate
 errors and how far torsion moves the tip from the torsionally stiff boom, and a second
 table the units' max |error| of tip v and w against each (``exact`` 6 + 6 and ``kane``
 4 + 4 without torsion, ``exact`` 6 + 6 with 4 twist functions, which also gives its
-tip.twist error) with their run times (CasADi IDAS at 1e-10; the spin-up prescribed as
-closed forms of time to the general hub motion).
+tip.twist error, but not on the torsionally stiff boom) with their run times (CasADi IDAS
+at 1e-10; the spin-up prescribed as closed forms of time to the general hub motion).
 
     python -m benchmarks rod_panel
 """
@@ -102,6 +102,9 @@ def main() -> None:
     for key, modes in units:
         cells = []
         for name, run in runs.items():
+            if modes.torsion and run is stiff:  # its twist modes would only make it stiff
+                cells.append("—")
+                continue
             model = cases()[name].model(key, modes)
             started = time.perf_counter()
             result = simulate_model(
