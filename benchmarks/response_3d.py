@@ -5,8 +5,9 @@ hub rolls about the beam, the shipped base-motion scene (``models/kane_base_moti
 its nine input signals as closed forms of time), and Kane's boom with a 5 kg panel 0.5 m
 above its axis on the spin-up and on a rest-to-rest slew of 1 rad in 10 s about the hub
 axis (1, 1, 1)/√3, root 1 m from the hub's centre, each for GJ = EI/1.3, GJ = EI/10 and
-GJ = EI/10 with EI_y = 10 EI_z. The first two cases have no panel and a torsionally stiff
-rod (GJ = 1000 EI), the section the units without torsion assume. Each case's reference
+GJ = EI/10 with EI_y = 10 EI_z. The first two cases have no panel and a torsionally rigid
+section without rotary inertia (GJ = 1000 EI, ρI_p a thousandth of a tube's), the section
+the units without torsion assume. Each case's reference
 is :func:`~fmubeam.studies.reference.rod_run.converged_rod` at (4, 0.02 s), (8, 0.01 s),
 (16, 0.005 s), cached by content. Each unit's model takes the same motion as closed forms
 of time (:meth:`~fmubeam.studies.reference.motions.BaseMotion.prescribe`) and runs by

@@ -22,8 +22,7 @@ from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
 from fmubeam.runtime.oracle import simulate_model
 from fmubeam.studies.reference.converged import load_converged
-from fmubeam.studies.reference.motions import KANE, RHO_IP, SLEW, STIFF_TORSION, Case3d
-from fmubeam.studies.reference.rod import Rod
+from fmubeam.studies.reference.motions import KANE, SLEW, Case3d, rigid_section
 
 WITH_STRETCH_AND_FORESHORTENING = ("kane", "laskin", "exact")
 
@@ -81,7 +80,7 @@ def test_loads_and_energies_mean_what_the_reference_means(key: str) -> None:
 
 SLEW_CASE = Case3d(
     "slew of the bare boom",
-    Rod(KANE, GJ=STIFF_TORSION * KANE.EI, rhoIp=RHO_IP),
+    rigid_section(KANE),
     SLEW,
     t_end=10.0,
     R=1.0,
@@ -93,19 +92,20 @@ SLEW_CASE = Case3d(
 @pytest.mark.slow
 @pytest.mark.parametrize("key", KEYS)
 def test_tip_outputs_in_and_out_of_plane_mean_the_rods(key: str) -> None:
-    """Kane's boom on a rest-to-rest slew of 1 rad in 10 s about the hub axis
-    (1, 1, 1)/√3, root 1 m from the hub's centre: every formulation's tip.u, tip.v and
-    tip.w (those it has) against the converged 3D rod with a torsionally stiff section
-    (GJ = 1000 EI), the deflection in the plane of spin and out of it alike. An output
-    of another meaning (another axis or sign, the stretch without the foreshortening) is
-    off by its whole size; the slew turns at most 0.2 rad/s, against 2.3 rad/s of the
-    first bending mode, so where the formulations differ (the centrifugal stiffening,
-    (Ω/ω₁)² ≈ 1 %) and their bending error with 4 functions stay below 5 % of each
-    output's peak. ``conventional``'s tip.u is left out: its u is the displacement of
-    linear elasticity, whose strain u' never feels the bending, so the model has no
-    foreshortening to give (its value, the stretch alone, is the model's error, shown in
-    the 3D table of docs/validation.md). The tip twist is checked against the same rod by
-    tests/test_torsion.py."""
+    """Kane's boom on a rest-to-rest slew of 1 rad in 10 s about the hub axis (1, 1, 1)/√3, root
+    1 m from the hub's centre: every formulation's tip.u, tip.v and tip.w (those it has)
+    against the converged 3D rod with a torsionally rigid section (GJ = 1000 EI, no rotary
+    inertia to speak of), the deflection in the plane of spin and out of it alike. An output
+    of another meaning (another axis or sign, the stretch without the foreshortening) is off
+    by its whole size; the slew turns at most 0.2 rad/s, against 2.3 rad/s of the first
+    bending mode, so where the formulations differ (the centrifugal stiffening, (Ω/ω₁)² ≈
+    1 %) and their bending error with 4 functions stay below 5 % of each output's peak
+    (measured: at most 0.36 %, the w of conventional and likins, which do not stiffen; 0.28 %
+    for vigneron's tip.u; peaks 0.042 m, 0.044 m and 1.7e-4 m). ``conventional``'s tip.u
+    is left out: its u is the displacement of linear elasticity, whose strain u' never feels
+    the bending, so the model has no foreshortening to give (its value, the stretch alone,
+    is the model's error, shown in the 3D table of docs/validation.md). The tip twist is
+    checked against the rod on the panel cases by tests/test_torsion.py."""
     truth = SLEW_CASE.reference()
     assert np.max(np.abs(truth.tip_v)) > 1e-2 and np.max(np.abs(truth.tip_w)) > 1e-2
     assert np.max(np.abs(truth.tip_u)) > 1e-4  # the foreshortening this test is about

@@ -12,7 +12,8 @@ co-simulation feeds it (whose lag would be larger than the errors compared).
 a spin-up while rolling about the beam, the shipped base-motion scene, and Kane's boom
 with a 5 kg panel 0.5 m off its axis on the spin-up and on a rest-to-rest slew, each for a
 closed tube (GJ = EI/1.3), an open section (GJ = EI/10) and the open section with
-EI_y = 10 EI_z.
+EI_y = 10 EI_z. The first two have no panel and a torsionally rigid section without rotary
+inertia (:func:`rigid_section`), the beam of the units without torsion.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from fmubeam.model.assembly import build_model
-from fmubeam.model.beam import preset
+from fmubeam.model.beam import BeamProperties, preset
 from fmubeam.model.contract import Model
 from fmubeam.model.hub import HubMotion, kane_spinup
 from fmubeam.model.modes import Modes
@@ -196,11 +197,18 @@ OUTPUT_INTERVAL = 0.05
 STIFF_TORSION = 1000.0  # GJ = 1000 EI: the torsionally rigid limit of the units
 
 
+def rigid_section(beam: BeamProperties) -> Rod:
+    """The rod of a unit without torsion: GJ = 1000 EI, and ρI_p a thousandth of the
+    tube's, since those units leave the section's rotary inertia out (the tube's moves
+    the tip of Kane's beam by 1e-5 m in w on the rolling spin-up)."""
+    return Rod(beam, GJ=STIFF_TORSION * beam.EI, rhoIp=RHO_IP / 1000)
+
+
 def cases_3d(scene_motion: BaseMotion | None = None) -> dict[str, Case3d]:
     """The 3D cases by name. ``scene_motion``: the shipped base-motion scene's inputs
     (``models/kane_base_motion_3d.toml``, 0–20 s), read by the caller; without it that case
     is left out."""
-    stiff = Rod(KANE, GJ=STIFF_TORSION * KANE.EI, rhoIp=RHO_IP)
+    stiff = rigid_section(KANE)
     cases = [Case3d("spin-up rolling about the beam", stiff, ROLLING_SPINUP, 15.0, torsion=False)]
     if scene_motion is not None:
         scene = Case3d("3D base-motion scene", stiff, scene_motion, 20.0, torsion=False)
