@@ -109,7 +109,7 @@ def table(cases: dict[str, Case3d], references: dict, rows: list[list[str]]) -> 
         f"{load:.1f}).",
         "",
         "| case | 0–t (s) | peak \\|u\\| / \\|v\\| / \\|w\\| (m) / \\|twist\\| (rad) | rod's est. "
-        "error u / v / w / twist | rod CPU (s) |",
+        "error u / v / w / twist | rod wall time, 3 levels (s) |",
         "|---|---:|---:|---:|---:|",
     ]
     for name, case in cases.items():
