@@ -2,7 +2,8 @@
 the motions they name (the slew turns by its angle and ends at rest, each rate's
 derivative is its acceleration), a prescribed model is the model fed the same inputs, the
 shipped scene's signals are the same as closed forms; the rod's cache returns what it
-stored and keys by content; the reports keep each other's sections."""
+stored and keys by content; the reports keep each other's sections; exact against the 3D
+rod on the cases without a panel (slow)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from scipy.integrate import quad
 from fmubeam.model.assembly import build_model
 from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
+from fmubeam.runtime.oracle import simulate_model
 from fmubeam.studies.reference.motions import (
     ROLLING_SPINUP,
     SLEW,
@@ -32,6 +34,8 @@ from fmubeam.studies.validation.report import (
     replace_section,
 )
 from tests.test_reference_rod import GJ, KANE, RHO_IP
+
+SCENE_MOTION = BaseMotion(dict(load_scene("models/kane_base_motion_3d.toml").inputs))
 
 
 def test_the_slew_turns_by_its_angle_and_ends_at_rest() -> None:
@@ -80,7 +84,7 @@ def test_bad_motions_are_refused_with_what_is_allowed() -> None:
 
 
 def test_every_case_has_a_name_and_the_scene_case_its_final_spin() -> None:
-    cases = cases_3d(BaseMotion(dict(load_scene("models/kane_base_motion_3d.toml").inputs)))
+    cases = cases_3d(SCENE_MOTION)
     assert len(cases) == 8
     assert cases["3D base-motion scene"].hub.Omega_s == pytest.approx(2.0)
     assert cases["panel slew, GJ = EI/10"].hub.Omega_s == 0.0
@@ -105,3 +109,27 @@ def test_each_report_keeps_the_other_generators_sections() -> None:
     kept = kept_sections(text)
     assert "floors" in kept and "3D table, again" in kept and "3D table\n" not in kept
     assert kept.index("floors") < kept.index("3D table")
+
+
+RIGID_CASES = [name for name, case in cases_3d(SCENE_MOTION).items() if not case.torsion]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", RIGID_CASES)
+def test_exact_on_the_3d_cases_without_a_panel(name: str) -> None:
+    """Kane's spin-up while the hub rolls about the beam, and the shipped base-motion scene
+    (spin-up, roll wobble, the origin shaken out of plane): exact with 6 + 6 bending and
+    3 axial functions against the converged 3D rod of a torsionally rigid section (its
+    estimated error at most 2e-6 m) within 1e-5 m in u, v and w (measured: 2.6e-7 /
+    3.0e-7 m and 1.8e-7 / 7.0e-7 m in v / w)."""
+    case = cases_3d(SCENE_MOTION)[name]
+    truth = case.reference()
+    assert max(truth.error[k] for k in ("tip_u", "tip_v", "tip_w")) < 5e-6
+    assert np.max(np.abs(truth.tip_w)) > 0.1  # out of the plane of spin
+    model = case.model("exact", Modes(inplane=6, outofplane=6, axial=3))
+    result = simulate_model(
+        model, stop_time=case.t_end, output_interval=0.05, rtol=1e-10, atol=1e-10
+    )
+    for output in ("tip.u", "tip.v", "tip.w"):
+        error = np.max(np.abs(result[output] - getattr(truth, output.replace(".", "_"))))
+        assert error < 1e-5, output
