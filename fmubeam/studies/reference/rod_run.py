@@ -9,8 +9,9 @@ prescribed hub, and their refinement study.
   (:func:`~fmubeam.studies.reference.estimates.richardson`), so a result says how far it
   may be from the exact solution of the rod's equations;
 - :func:`cached_converged_rod`: the same, kept in the unit cache's ``references/`` folder
-  under a key of its content (the rod, the levels, the options, the motion sampled every millisecond and
-  the source of the rod's modules), so tests and benchmarks compute a case once.
+  under a key of its content (the rod, the levels, the options, the motion sampled every
+  millisecond and the source of the rod's modules), so tests and benchmarks compute a case
+  once.
 """
 
 from __future__ import annotations
