@@ -11,7 +11,9 @@ beam finite elements on a spinning hub, integrated by Radau IIA of order 5.
   integration;
 - :class:`Rod`, :func:`simulate_rod`, :func:`converged_rod`: the 3D rod with torsion,
   unequal bending stiffnesses and a tip body off the axis
-  (:mod:`fmubeam.studies.reference.rod`), on any prescribed hub rotation.
+  (:mod:`fmubeam.studies.reference.rod`), on any prescribed hub rotation and origin
+  acceleration; the motions as closed forms of time shared with the units, and the 3D
+  cases, are in :mod:`fmubeam.studies.reference.motions`.
 
 Elements (:mod:`fmubeam.studies.reference.element`): an extensible Euler-Bernoulli (Kirchhoff)
 rod with exact strain measures, cubic Hermite interpolation of the hub-frame position and
