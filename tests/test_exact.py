@@ -61,8 +61,9 @@ def test_the_reference_data_are_good_enough_to_check_1e_5_m() -> None:
 
 
 def test_exact_error_falls_with_the_number_of_bending_functions() -> None:
+    """Over the spin-up (0–15 s), where every basis makes its largest error of the run."""
     errors = [
-        max_error(run("exact", "wu_haug_4", Modes(inplane=n, axial=2)), "wu_haug_4")
+        max_error(run("exact", "wu_haug_4", Modes(inplane=n, axial=2), 15.0), "wu_haug_4")
         for n in (2, 4, 6)
     ]
     assert errors[0] > 3 * errors[1] > 9 * errors[2]
