@@ -54,6 +54,7 @@ from fmubeam.model.modes import Modes, default_quadrature
 from fmubeam.model.mount import BeamKinetics, Mount
 from fmubeam.model.outputs import (
     ALL_OUTPUTS,
+    OPT_IN,
     OutputParts,
     available_outputs,
     output_candidates,
@@ -133,6 +134,13 @@ def check_request(
             "formulation exact"
         )
     check_torsion(request.treatment, modes, beam, request.free)
+    asked_attitude = [o for o in request.outputs or () if o in OPT_IN]
+    if asked_attitude and request.treatment.kinematics not in (None, "exact"):
+        raise ValueError(
+            f"output(s) {', '.join(asked_attitude)} need the tip angles, which formulation "
+            f"{spec.key!r} with the {request.treatment.kinematics!r} strain basis does not "
+            'have (allowed: axial_basis "rod" or "complete", or the formulation exact)'
+        )
     return request
 
 
@@ -380,6 +388,7 @@ def output_expressions(
         parameters=symbols.parameters,
         hub_omega3=hub_omega[2],
         twist=energies.tip_angles[2] if request.modes.torsion else None,
+        angles=energies.tip_angles,
     )
     return output_candidates(spec, hub, request.modes, parts)
 
@@ -493,9 +502,9 @@ def build_model(
     energies = energies_of(request.spec, symbols)
     coordinates = hub_coordinates(request, symbols)
     available = available_outputs(request.spec, request.hub, request.modes)
-    wanted = [
-        n for n in ALL_OUTPUTS if n in available and (outputs is None or n in request.outputs)
-    ]
+    asked = request.outputs  # None: every output that applies but those opt-in by name
+    chosen = [n for n in ALL_OUTPUTS if (n not in OPT_IN if asked is None else n in asked)]
+    wanted = [n for n in chosen if n in available]
     if energies.points is not None:  # mass points: the equations written as MX
         motion = {"torque": 1} if request.free else {
             "omega": symbols.omega_symbols.numel(),

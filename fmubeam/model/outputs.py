@@ -20,6 +20,9 @@ ALL_OUTPUTS = (
     "tip.v",
     "tip.w",
     "tip.twist",
+    "tip.attitude[1]",
+    "tip.attitude[2]",
+    "tip.attitude[3]",
     "hub.theta",
     "hub.omega",
     "hub.torque",
@@ -34,8 +37,13 @@ ALL_OUTPUTS = (
     "H",
 )
 
+# Outputs a unit has only when asked for by name: a request without ``outputs`` (every
+# output that applies) builds the same unit as before they existed.
+OPT_IN = ("tip.attitude[1]", "tip.attitude[2]", "tip.attitude[3]")
+
 UNITS = {
     "tip.twist": "rad",
+    "tip.attitude": "rad",
     "tip": "m",
     "hub.theta": "rad",
     "hub.omega": "rad/s",
@@ -51,6 +59,9 @@ DESCRIPTIONS = {
     "tip.v": "in-plane tip displacement, hub frame",
     "tip.w": "out-of-plane tip displacement, hub frame",
     "tip.twist": "tip section's turn about the tangent from the tangent's twist-free frame",
+    "tip.attitude[1]": "tip section's roll about its tangent x'' (z-y'-x'' angles, hub frame)",
+    "tip.attitude[2]": "tip section's pitch about its y' axis (z-y'-x'' angles, hub frame)",
+    "tip.attitude[3]": "tip section's yaw about the hub z axis (z-y'-x'' angles, hub frame)",
     "hub.theta": "hub spin angle",
     "hub.omega": "hub spin rate",
     "hub.torque": "torque needed to drive the hub along its prescribed motion",
@@ -98,11 +109,15 @@ def available_outputs(
     """The computed outputs (of :data:`ALL_OUTPUTS`) a model of this kind can have."""
     spec = formulations.get(formulation) if isinstance(formulation, str) else formulation
     three_d = (not hub.planar) or modes.outofplane > 0
+    rolls = spec.axial_strain == "exact" or modes.torsion > 0  # :func:`attitude`
     present = {
         "tip.u": spec.axial != "rigid",
         "tip.v": modes.inplane > 0,
         "tip.w": modes.outofplane > 0,
         "tip.twist": modes.torsion > 0,
+        "tip.attitude[1]": modes.inplane > 0 and modes.outofplane > 0 and rolls,
+        "tip.attitude[2]": modes.outofplane > 0,
+        "tip.attitude[3]": modes.inplane > 0,
         "hub.theta": hub.type.prescribed,
         "hub.omega": hub.type.prescribed,
         "hub.torque": not hub.type.free,
@@ -141,6 +156,17 @@ class OutputParts:
     parameters: Mapping[str, object]
     hub_omega3: object = None
     twist: object = None
+    angles: object = None
+
+
+def attitude(angles) -> tuple[object, object, object]:
+    """(roll, pitch, yaw) of the tip section in the hub frame from the tip angles (ψ, θ, β)
+    the tip body sits on: its axes are Rz(ψ)·Ry(−θ)·Rx(β)
+    (:func:`fmubeam.model.tip.section_axes`), so the intrinsic z-y'-x'' (yaw, pitch, roll)
+    angles are (ψ, −θ, β); Euler angles rather than a quaternion because each reads as
+    one bending slope or the twist (β = 0 where the model has no third angle)."""
+    roll = angles[2] if angles.numel() > 2 else 0
+    return roll, -angles[1], angles[0]
 
 
 def output_candidates(
@@ -150,6 +176,7 @@ def output_candidates(
     prescribed motion is None (a closed form of time, added with the model)."""
     p = parts.parameters
     three_d = (not hub.planar) or modes.outofplane > 0
+    available = set(available_outputs(spec, hub, modes))
     candidates: dict[str, object] = {}
     if spec.axial != "rigid":
         candidates["tip.u"] = parts.tip[0] - p["R"] - p["L"] + parts.tip_axial_offset
@@ -159,6 +186,10 @@ def output_candidates(
         candidates["tip.w"] = parts.tip[2]
     if modes.torsion:
         candidates["tip.twist"] = parts.twist
+    if parts.angles is not None:
+        for i, angle in enumerate(attitude(parts.angles)):
+            if f"tip.attitude[{i + 1}]" in available:
+                candidates[f"tip.attitude[{i + 1}]"] = angle
     if hub.type.prescribed:
         candidates["hub.theta"] = None
         candidates["hub.omega"] = parts.omega3
@@ -174,5 +205,6 @@ def output_candidates(
     candidates["energy.kinetic"] = parts.kinetic + 0.5 * p["J"] * spin**2
     candidates["energy.strain"] = parts.strain
     candidates["H"] = parts.H[2] + p["J"] * spin
-    assert set(candidates) == set(available_outputs(spec, hub, modes))
+    without = set() if parts.angles is not None else set(OPT_IN)  # refused when asked for
+    assert set(candidates) == available - without
     return candidates

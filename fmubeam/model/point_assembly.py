@@ -154,6 +154,7 @@ def point_mechanics_of(
         parameters=values,
         hub_omega3=hub_omega[2],
         twist=made["twist"],
+        angles=made["angles"],
     )
     candidates = output_candidates(spec, hub, modes, parts)
     y = [candidates[name] for name in wanted if name != "hub.theta"]

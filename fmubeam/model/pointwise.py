@@ -647,7 +647,8 @@ def point_outputs(
     its mass, first moment Σ m p and linear momentum Σ m (ṗ + ω × p) (3-vectors); with a
     ``body`` at the tip its shares of all but the tip and U added
     (:func:`fmubeam.model.tip.body_kinetics`); ``twist``: torsion's terms and its (T, ΔU,
-    h, ḣ) (:func:`fmubeam.model.twist.twist_terms`), added, and the tip twist χ + φ."""
+    h, ḣ) (:func:`fmubeam.model.twist.twist_terms`), added, and the tip twist χ + φ;
+    ``angles``: the tip angles the body sits on (ψ, θ and the turn χ, or χ + φ), or None."""
     counts = np.cumsum([0, *kin.counts])
     groups = [q[counts[g] : counts[g + 1]] for g in range(3)]
     rates = [qd[counts[g] : counts[g + 1]] for g in range(3)]
@@ -699,8 +700,14 @@ def point_outputs(
         for name, share in zip(made, shares, strict=True):
             made[name] = made[name] + share
         mass = mass + body.mass
+    angles = None  # the tip angles the body sits on: (ψ, θ, χ), with torsion χ + φ
+    if kin.tip_angles is not None:
+        angles = _tip_angles(kin, groups, L)
+        if turn is not None:
+            angles = ca.vertcat(angles[:2], turn)
     tip_position = _tip(kin, groups, L, R)
-    return {"tip": tip_position, "strain": strain, "mass": mass, "twist": turn, **made}
+    made = {"tip": tip_position, "strain": strain, "mass": mass, "twist": turn, **made}
+    return {**made, "angles": angles}
 
 
 def axial_stiffness(kin: PointKinematics, EA, L, ea_shape: tuple[float, ...]):
