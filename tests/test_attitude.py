@@ -3,7 +3,8 @@ frame) against closed forms of a clamped cantilever under static tip loads: a un
 acceleration a of the origin loads the tip body m and the beam ρA, so the tip slope is
 a (m L²/2 + ρA L³/6) / EI (a tip force and a uniform load), and a body offset by e across
 the axis adds the torque m a e about the tangent, so the tip twists by m a e L / GJ; the
-outputs are opt-in (old units unchanged) and planar models have the yaw alone."""
+outputs are opt-in (old units unchanged) and planar models have the yaw alone; at large
+deflection, against the 3D reference rod's tip section."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from fmubeam.model.linear import equilibrium
 from fmubeam.model.modes import Modes
 from fmubeam.model.outputs import OPT_IN, available_outputs
 from fmubeam.model.tip import TipBody
+from fmubeam.studies.reference.rod import Rod, RodMesh, static_state
 
 KANE = preset("kane1987")
 GJ = KANE.EI / 1.3
@@ -133,3 +135,28 @@ def test_exact_composed_rotation_under_force_and_torque() -> None:
     )
     assert (measured.inv() * expected).magnitude() < tolerance
     assert tolerance < 0.05 * abs(roll)  # the check sees the twist, not only the bending
+
+
+def test_exact_attitude_against_the_3d_rod_at_large_deflection() -> None:
+    """Tip slopes of 0.16 rad and a twist of 0.11 rad (open section, GJ = EI/10, the offset
+    body under a steady acceleration of the origin across and out of the plane): exact's
+    three angles against the 3D reference rod's material tip section, within the rod's
+    estimated error |16 − 8 elements| (it converges like h⁴ or faster, so that bounds the
+    16-element error); the rod's roll read off its frame is its own tip twist."""
+    gj = KANE.EI / 10
+    beam = KANE.with_values(
+        GJ=gj, rhoIp=RHO_IP, tip=TipBody(mass=MASS, offset=(0.0, 0.5, 0.0), inertia=(1.0, 0.5, 0.5))
+    )
+    accel = (0.0, 5.0, 5.0)
+    rod = []
+    for elements in (8, 16):
+        mesh = RodMesh(Rod(beam, GJ=gj, rhoIp=RHO_IP), 0.0, elements)
+        q = static_state(mesh, accel=accel)
+        rod.append(np.array(mesh.tip_attitude(q)))
+        assert rod[-1][0] == pytest.approx(mesh.tip(q)[3], abs=1e-12)
+    error = np.abs(rod[1] - rod[0])
+    assert np.all(error < 1e-4) and np.all(np.abs(rod[1]) > 0.1)  # converged, nonlinear
+    inputs = {"hub.accel[2]": accel[1], "hub.accel[3]": accel[2]}
+    out = static_outputs("exact", beam, Modes(inplane=4, outofplane=4, axial=3, torsion=2), inputs)
+    measured = np.array([out[f"tip.attitude[{i}]"] for i in (1, 2, 3)])
+    assert np.all(np.abs(measured - rod[1]) < error)

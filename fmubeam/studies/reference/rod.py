@@ -391,6 +391,17 @@ class RodMesh:
         u = node[0] - self.R - self.rod.beam.L
         return float(u), float(node[1]), float(node[2]), tip_twist(t, D)
 
+    def tip_attitude(self, q: np.ndarray) -> tuple[float, float, float]:
+        """(roll, pitch, yaw) of the tip's material section D in the hub frame: the
+        intrinsic z-y'-x'' angles of D = Rz(yaw)·Ry(pitch)·Rx(roll), read off D's entries
+        (the convention of the units' ``tip.attitude[1..3]``)."""
+        node = q[-COORDINATES_PER_NODE:]
+        t = node[3:6] / np.linalg.norm(node[3:6])
+        D = np.array(material_frame(ca.DM(t), float(node[6])))
+        roll = math.atan2(D[2, 1], D[2, 2])
+        pitch = -math.asin(float(np.clip(D[2, 0], -1.0, 1.0)))
+        return roll, pitch, math.atan2(D[1, 0], D[0, 0])
+
     def full(self, free_values: np.ndarray, clamp_values: np.ndarray) -> np.ndarray:
         vector = clamp_values.copy()
         vector[self.free_dofs] = free_values
