@@ -54,7 +54,7 @@ def test_attitude_is_opt_in_and_planar_models_have_the_yaw_alone() -> None:
     # without torsion a modal formulation carries the body in the twist-free frame: no roll
     modal = available_outputs("kane", HubMotion(kind="input3d"), Modes(inplane=2, outofplane=2))
     assert "tip.attitude[1]" not in modal and "tip.attitude[2]" in modal
-    with pytest.raises(ValueError, match="need the tip angles"):  # mass points, no angles
+    with pytest.raises(ValueError, match="do not exist"):  # mass points without tip angles
         build_model(
             "nonlinear", KANE, HubMotion(kind="input3d"), Modes(inplane=2, outofplane=2),
             outputs=["tip.attitude[3]"],

@@ -134,13 +134,6 @@ def check_request(
             "formulation exact"
         )
     check_torsion(request.treatment, modes, beam, request.free)
-    asked_attitude = [o for o in request.outputs or () if o in OPT_IN]
-    if asked_attitude and request.treatment.kinematics not in (None, "exact"):
-        raise ValueError(
-            f"output(s) {', '.join(asked_attitude)} need the tip angles, which formulation "
-            f"{spec.key!r} with the {request.treatment.kinematics!r} strain basis does not "
-            'have (allowed: axial_basis "rod" or "complete", or the formulation exact)'
-        )
     return request
 
 

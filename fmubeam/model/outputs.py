@@ -14,6 +14,7 @@ from fmubeam.model.contract import Variable
 from fmubeam.model.formulations.base import Formulation
 from fmubeam.model.hub import HubMotion
 from fmubeam.model.modes import Modes
+from fmubeam.model.pointwise import axial_treatment
 
 ALL_OUTPUTS = (
     "tip.u",
@@ -109,15 +110,20 @@ def available_outputs(
     """The computed outputs (of :data:`ALL_OUTPUTS`) a model of this kind can have."""
     spec = formulations.get(formulation) if isinstance(formulation, str) else formulation
     three_d = (not hub.planar) or modes.outofplane > 0
-    rolls = spec.axial_strain == "exact" or modes.torsion > 0  # :func:`attitude`
+    # the attitude needs tip angles, which mass points of a strain basis other than exact's
+    # lack ("auto" takes that basis when nothing is appended); the roll, a third angle
+    # (:func:`attitude`), exists in exact and with torsion
+    exact = spec.axial_strain == "exact"
+    angled = exact or axial_treatment(spec, modes).kinematics is None
+    rolls = angled and (exact or modes.torsion > 0)
     present = {
         "tip.u": spec.axial != "rigid",
         "tip.v": modes.inplane > 0,
         "tip.w": modes.outofplane > 0,
         "tip.twist": modes.torsion > 0,
         "tip.attitude[1]": modes.inplane > 0 and modes.outofplane > 0 and rolls,
-        "tip.attitude[2]": modes.outofplane > 0,
-        "tip.attitude[3]": modes.inplane > 0,
+        "tip.attitude[2]": angled and modes.outofplane > 0,
+        "tip.attitude[3]": angled and modes.inplane > 0,
         "hub.theta": hub.type.prescribed,
         "hub.omega": hub.type.prescribed,
         "hub.torque": not hub.type.free,
@@ -205,6 +211,5 @@ def output_candidates(
     candidates["energy.kinetic"] = parts.kinetic + 0.5 * p["J"] * spin**2
     candidates["energy.strain"] = parts.strain
     candidates["H"] = parts.H[2] + p["J"] * spin
-    without = set() if parts.angles is not None else set(OPT_IN)  # refused when asked for
-    assert set(candidates) == available - without
+    assert set(candidates) == available
     return candidates
