@@ -4,9 +4,12 @@ acceleration a of the origin loads the tip body m and the beam ρA, so the tip s
 a (m L²/2 + ρA L³/6) / EI (a tip force and a uniform load), and a body offset by e across
 the axis adds the torque m a e about the tangent, so the tip twists by m a e L / GJ; the
 outputs are opt-in (old units unchanged) and planar models have the yaw alone; at large
-deflection, against the 3D reference rod's tip section."""
+deflection, against the 3D reference rod's tip section; on a short slew, against the
+converged rod (slow)."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,6 +22,8 @@ from fmubeam.model.linear import equilibrium
 from fmubeam.model.modes import Modes
 from fmubeam.model.outputs import OPT_IN, available_outputs
 from fmubeam.model.tip import TipBody
+from fmubeam.runtime.oracle import simulate_model
+from fmubeam.studies.reference.motions import cases_3d
 from fmubeam.studies.reference.rod import Rod, RodMesh, static_state
 
 KANE = preset("kane1987")
@@ -160,3 +165,24 @@ def test_exact_attitude_against_the_3d_rod_at_large_deflection() -> None:
     out = static_outputs("exact", beam, Modes(inplane=4, outofplane=4, axial=3, torsion=2), inputs)
     measured = np.array([out[f"tip.attitude[{i}]"] for i in (1, 2, 3)])
     assert np.all(np.abs(measured - rod[1]) < error)
+
+
+@pytest.mark.slow
+def test_exact_attitude_against_the_converged_rod_on_a_short_slew() -> None:
+    """The first 4 s of the rest-to-rest slew about (1, 1, 1)/√3 with the panel 0.5 m off
+    the axis and GJ = EI/10 (angles up to 1.5e-2 rad): the converged 3D rod (4, 8, 16
+    elements; its estimated error must stay below 1e-7 rad to judge by) against exact with
+    6 + 6 bending and 4 twist functions, within 1e-6 rad: the issue's 1e-5 m target on the
+    tip of a 10 m beam as a slope (measured 2.3e-8, 2.9e-8, 5.1e-8 rad)."""
+    case = replace(cases_3d()["panel slew, GJ = EI/10"], t_end=4.0)
+    truth = case.reference()
+    beam = case.rod.beam.with_values(GJ=case.rod.GJ, rhoIp=case.rod.rhoIp)
+    modes = Modes(inplane=6, outofplane=6, axial=3, torsion=4)
+    model = case.motion.prescribe(build_model("exact", beam, case.hub, modes, outputs=OPT_IN))
+    result = simulate_model(
+        model, stop_time=case.t_end, output_interval=0.05, rtol=1e-10, atol=1e-10
+    )
+    for output, key in zip(OPT_IN, ("tip_twist", "tip_pitch", "tip_yaw"), strict=True):
+        assert truth.error[key] < 1e-7
+        assert np.max(np.abs(getattr(truth, key))) > 5e-3  # the slew turns the section
+        assert np.max(np.abs(result[output] - getattr(truth, key))) < 1e-6, output

@@ -36,7 +36,7 @@ from fmubeam.studies.reference.rod import COORDINATES_PER_NODE, Rod, RodMesh
 # t → (Ω, Ω̇, a): the hub's angular velocity and acceleration and the inertial acceleration
 # of its origin, all in hub axes.
 HubRates = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
-OUTPUTS = ("tip_u", "tip_v", "tip_w", "tip_twist")
+OUTPUTS = ("tip_u", "tip_v", "tip_w", "tip_twist", "tip_pitch", "tip_yaw")
 ZERO = np.zeros(3)
 NOMINAL_ORDER = 4.0  # cubic Hermite elements (h⁴) refined with Radau IIA 5 (dt⁵)
 
@@ -45,7 +45,9 @@ NOMINAL_ORDER = 4.0  # cubic Hermite elements (h⁴) refined with Radau IIA 5 (d
 class RodResult:
     """Histories of a run at the output times ``t``: the tip displacement (u, v, w) from
     (R + L, 0, 0) in hub axes, ``tip_twist`` (rad) the tip section's turn about the tangent
-    from the tangent's twist-free frame Rz(ψ)Ry(−θ), the kinetic and strain energies;
+    from the tangent's twist-free frame Rz(ψ)Ry(−θ), ``tip_pitch`` and ``tip_yaw`` (rad)
+    the material tip section's z-y'-x'' angles (:meth:`~.rod.RodMesh.tip_attitude`, whose
+    roll is ``tip_twist``), the kinetic and strain energies;
     ``error``: for each output the estimated largest error over the run (refinement
     studies fill it) and ``orders`` the observed orders."""
 
@@ -54,6 +56,8 @@ class RodResult:
     tip_v: np.ndarray
     tip_w: np.ndarray
     tip_twist: np.ndarray
+    tip_pitch: np.ndarray
+    tip_yaw: np.ndarray
     kinetic_energy: np.ndarray
     strain_energy: np.ndarray
     n_elements: int
@@ -150,7 +154,8 @@ def simulate_rod(
 
     def record(index: int) -> None:
         q, qd = full(stepper.z, clamp), full(stepper.zd)
-        for key, value in zip(OUTPUTS, mesh.tip(q), strict=True):
+        _, pitch, yaw = mesh.tip_attitude(q)
+        for key, value in zip(OUTPUTS, (*mesh.tip(q), pitch, yaw), strict=True):
             records[key][index] = value
         records["kinetic"][index], records["strain"][index] = mesh.energies(
             q, qd, rates(times[index])[0]

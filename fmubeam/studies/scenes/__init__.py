@@ -13,7 +13,7 @@ A scene file::
     name = "kane_spinup"                 # optional, default: the file name
     description = "Kane's spin-up beam"  # optional
     formulation = "all"                  # a key, a list of keys, or "all"
-    outputs = ["tip.u", "tip.v", "hub.omega", "hub.torque"]   # optional, default: all
+    outputs = ["tip.u", "tip.v", "hub.omega", "hub.torque"]  # default: all but tip.attitude
     fixed = ["hub.R", "hub.J"]           # optional: folded into the code as numbers
 
     [beam]                               # a preset, or L, rhoA, EI, EA (EI_w), or both
