@@ -27,6 +27,9 @@ formulation's kinetic order (``Formulation.body_kinetic_order``), by a Taylor
 expansion in a scale ε of all elastic coordinates and rates, so that a formulation
 linearised at second order stays linear with a body at its tip.
 
+The outputs ``tip.attitude[1..3]`` are these same angles read as the section's z-y'-x''
+attitude from the hub frame (:func:`fmubeam.model.outputs.attitude`).
+
 A formulation whose stiffening is a potential of a given axial load (Likins, Laskin,
 Banerjee) adds the body's tension to that load itself (see
 :meth:`~fmubeam.model.formulations.context.StiffeningContext.tip_load`); in the others
