@@ -21,8 +21,7 @@ from fmubeam.model.linear import equilibrium, linearize, operating_point
 from fmubeam.model.modes import Modes
 from fmubeam.model.tip import TipBody
 from fmubeam.runtime.oracle import simulate_model
-from fmubeam.studies.reference.rod import Rod
-from fmubeam.studies.reference.rod_run import converged_rod, hub_rates
+from fmubeam.studies.reference.motions import cases_3d
 
 KANE = preset("kane1987")
 GJ = KANE.EI / 1.3  # a closed thin-walled tube
@@ -147,35 +146,25 @@ def test_torsion_comparison_refuses_what_it_cannot_run(tmp_path, capsys) -> None
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("torsional", [GJ, KANE.EI / 10])
-def test_kane_spin_up_with_a_panel_off_the_axis_against_the_converged_rod(torsional) -> None:
+@pytest.mark.parametrize("section", ["GJ = EI/1.3", "GJ = EI/10"])
+def test_kane_spin_up_with_a_panel_off_the_axis_against_the_converged_rod(section) -> None:
     """Kane's spin-up (0–15 s) with a 5 kg panel 0.5 m above the axis, a closed tube
-    (GJ = EI/1.3) and an open section (GJ = EI/10), against the converged 3D rod (its
-    estimated error 5.4e-6 m in v, 1.3e-7 rad in twist): kane 4 + 4 with 4 twist functions
-    against the same unit torsionally rigid. The rigid unit's twist error is the whole
-    twist (peak 9.5e-3 and 7.9e-2 rad); with torsion it is measured 1.7e-4 and 5.8e-3 rad,
-    and tip.v 3.0e-3 and 3.1e-3 m instead of 4.6e-3 and 1.4e-2 m (what is left is kane's
-    own bending error, 3.4e-3 m in v without a panel's twist: docs/accuracy.md)."""
-    panel = TipBody(mass=5.0, offset=(0.0, 0.0, 0.5), inertia=(1.0, 0.5, 0.5))
-    beam = KANE.with_values(tip=panel)
-    hub = HubMotion(Omega_s=4.0)
-    truth = converged_rod(
-        Rod(beam, GJ=torsional, rhoIp=RHO_IP),
-        hub_rates(hub),
-        levels=((4, 0.02), (8, 0.01), (16, 0.005)),
-        t_end=15.0,
-        output_interval=0.05,
-    )
+    (GJ = EI/1.3) and an open section (GJ = EI/10): the 3D panel cases of the time-response
+    table (their converged rod cached by content, estimated error 5.4e-6 m in v, 1.3e-7 rad
+    in twist); kane 4 + 4 with 4 twist functions against the same unit torsionally rigid.
+    The rigid unit's twist error is the whole twist (peak 9.5e-3 and 7.9e-2 rad); with
+    torsion it is measured 1.7e-4 and 5.8e-3 rad, and tip.v 3.0e-3 and 3.1e-3 m instead of
+    4.6e-3 and 1.4e-2 m (what is left is kane's own bending error, 3.4e-3 m in v without a
+    panel's twist: docs/accuracy.md)."""
+    case = cases_3d()[f"panel spin-up, {section}"]
+    truth = case.reference()
     peak = float(np.max(np.abs(truth.tip_twist)))
     errors = {}
     for torsion in (0, 4):
-        model = build_model(
-            "kane",
-            beam.with_values(GJ=torsional, rhoIp=RHO_IP) if torsion else beam,
-            hub,
-            Modes(inplane=4, outofplane=4, torsion=torsion),
+        model = case.model("kane", Modes(inplane=4, outofplane=4, torsion=torsion))
+        result = simulate_model(
+            model, stop_time=case.t_end, output_interval=0.05, rtol=1e-10, atol=1e-10
         )
-        result = simulate_model(model, stop_time=15.0, output_interval=0.05, rtol=1e-10, atol=1e-10)
         twist = result["tip.twist"] if torsion else 0.0
         errors[torsion] = (
             float(np.max(np.abs(twist - truth.tip_twist))),
