@@ -4,9 +4,12 @@ every result file stamped with commit, machine, load and date."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -40,3 +43,37 @@ def test_results_are_untracked_by_default_and_every_file_is_stamped(tmp_path: Pa
         assert outputs.csv_rows(handle) == [{"a": "1", "b": "2"}]
     stamps = json.loads((tmp_path / outputs.STAMPS_FILE).read_text())
     assert set(stamps) == {"t.csv", "t.md", "t.png"} and stamps["t.png"] == values
+
+
+def test_the_3d_table_gives_each_unit_the_error_of_its_model_and_its_cost() -> None:
+    """One short case, one formulation: the compiled unit (Radau5 at 1e-6) and its model
+    (IDAS at 1e-10) are the same equations, so their errors against the rod differ by no
+    more than the unit's solver error, a small multiple of 1e-6 of the peak deflection."""
+    from benchmarks.response_3d import model_cell, table, unit_cell
+    from fmubeam.model.modes import Modes
+    from fmubeam.studies.reference import motions
+    from fmubeam.studies.reference.rod_run import simulate_rod
+
+    rod = motions.rigid_section(motions.KANE)
+    case = motions.Case3d("short roll", rod, motions.ROLLING_SPINUP, 1.0, torsion=False)
+    truth = simulate_rod(
+        case.rod, case.motion.rates(), t_end=1.0, n_elements=4, dt=0.01,
+        output_interval=motions.OUTPUT_INTERVAL,
+    )  # fmt: skip
+    truth.error = {name: 0.0 for name in ("tip_u", "tip_v", "tip_w", "tip_twist")}
+    model = case.model("kane", Modes(2, 2, 1))
+    model_text, unit_text = model_cell(model, case, truth), unit_cell(model, case, truth)
+    number = r"(\d\.\de[+-]\d\d)"
+    model_errors = re.fullmatch(rf"{number} / {number} / {number} / — \(\d+\.\d s\)", model_text)
+    unit_errors = re.fullmatch(
+        rf"{number} / {number} / {number} / —, [\d.]+ ms \((RK4 × \d+|Radau5 [\de.-]+)\)",
+        unit_text,
+    )
+    assert model_errors and unit_errors, (model_text, unit_text)
+    peak = max(float(np.max(np.abs(truth.tip_v))), float(np.max(np.abs(truth.tip_w))))
+    for i in (1, 2, 3):  # two-digit figures: 5 % of each, plus the solver's error
+        model_error, unit_error = float(model_errors[i]), float(unit_errors[i])
+        assert abs(unit_error - model_error) <= 0.05 * model_error + 1e-4 * peak
+    lines = table({case.name: case}, {case.name: truth}, [["kane", model_text]],
+                  [["kane", unit_text]], (1.0, 1.0))  # fmt: skip
+    assert f"| kane | {unit_text} |" in lines and f"| kane | {model_text} |" in lines
