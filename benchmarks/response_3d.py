@@ -32,10 +32,11 @@ docs/validation.md and docs/accuracy.md (``--update-results``).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import time
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import fmpy
@@ -87,24 +88,48 @@ def units() -> list[tuple[str, str, Modes]]:
     return rows
 
 
-RIGID = "— (rigid section)"  # exact with torsion on a case standing for a rigid section
+@dataclass
+class Run:
+    """One cell: the largest |error| of each tip output the unit has, the run's CPU time
+    (s), the unit's solver ("" for an IDAS run) or, instead, why there is no result."""
+
+    errors: dict[str, float] = field(default_factory=dict)
+    cpu: float = math.nan
+    solver: str = ""
+    failure: str = ""
+
+    def text(self, solver: bool = True) -> str:
+        """ "u / v / w / twist (time)" or "u / v / w / twist, time (solver)"; "—" for an
+        output the unit does not have."""
+        if self.failure:
+            return self.failure
+        errors = self.error_text()
+        if not self.solver:
+            return f"{errors} ({self.cpu:.1f} s)"
+        return f"{errors}, {cpu_text(self.cpu)}" + (f" ({self.solver})" if solver else "")
+
+    def error_text(self) -> str:
+        """ "u / v / w / twist" to two figures, "—" for an output the unit does not have."""
+        return " / ".join(
+            f"{self.errors[name]:.1e}" if name in self.errors else "—" for name in TIP_OUTPUTS
+        )
 
 
-def tip_errors(outputs: Mapping[str, np.ndarray], truth: RodResult) -> str:
-    """ "u / v / w / twist": the largest |error| of each tip output, "—" where it has none."""
-    errors = []
-    for name in TIP_OUTPUTS:
-        if name not in outputs:
-            errors.append("—")
-            continue
-        reference = getattr(truth, name.replace(".", "_"))
-        error = float(np.max(np.abs(np.asarray(outputs[name]) - reference)))
-        errors.append(f"{error:.1e}" if np.isfinite(error) else "nan")
-    return " / ".join(errors)
+RIGID = Run(failure="— (rigid section)")  # exact with torsion on a case of a rigid section
 
 
-def model_cell(model: Model, case: Case3d, truth: RodResult) -> str:
-    """ "u / v / w / twist (s)": the model's errors by IDAS at 1e-10 and its CPU time."""
+def tip_errors(outputs: Mapping[str, np.ndarray], truth: RodResult) -> dict[str, float]:
+    """The largest |error| over the case of each tip output in ``outputs`` (inf if it is
+    not finite)."""
+    errors = {}
+    for name, values in outputs.items():
+        difference = np.abs(np.asarray(values) - getattr(truth, name.replace(".", "_")))
+        errors[name] = float(np.max(difference)) if np.all(np.isfinite(difference)) else math.inf
+    return errors
+
+
+def model_run(model: Model, case: Case3d, truth: RodResult) -> Run:
+    """The model's errors by IDAS at 1e-10 and the CPU time of that run."""
     try:
         started = time.process_time()
         result = simulate_model(
@@ -112,20 +137,20 @@ def model_cell(model: Model, case: Case3d, truth: RodResult) -> str:
         )
         seconds = time.process_time() - started
     except Exception as error:  # a diverging model's solver stops: say so in the table
-        return f"failed ({type(error).__name__})"
+        return Run(failure=f"failed ({type(error).__name__})")
     outputs = {name: result[name] for name in TIP_OUTPUTS if name in model.output_names}
-    return f"{tip_errors(outputs, truth)} ({seconds:.1f} s)"
+    return Run(tip_errors(outputs, truth), seconds)
 
 
 def solver_label(fmu: Path) -> str:
-    """The unit's default solver, from its description's start values: "RK4 × n" or the
-    method with its relative tolerance."""
+    """The unit's default solver, from its description's start values: "RK4 × n" (substeps
+    per communication step) or the method with its relative tolerance."""
     description = fmpy.read_model_description(str(fmu), validate=False)
     starts = {v.name: v.start for v in description.modelVariables}
     method = SolverMethod(int(starts["solver.method"]))
     if method == SolverMethod.RK4:
         return f"RK4 × {int(starts['solver.substeps'])}"
-    return f"{METHOD_NAMES[method]} {float(starts['solver.rtol']):g}"
+    return f"{METHOD_NAMES[method]}, rtol {float(starts['solver.rtol']):g}"
 
 
 def cpu_text(seconds: float) -> str:
@@ -135,22 +160,21 @@ def cpu_text(seconds: float) -> str:
     return f"{seconds * 1e3:.0f} ms" if seconds >= 0.01 else f"{seconds * 1e3:.1f} ms"
 
 
-def unit_cell(model: Model, case: Case3d, truth: RodResult) -> str:
-    """ "u / v / w / twist, CPU (solver)": the compiled unit of ``model`` with its default
-    solver, run in the C loop: its errors against the reference and its CPU time."""
+def unit_run(model: Model, case: Case3d, truth: RodResult) -> Run:
+    """The compiled unit of ``model`` with its default solver, run in the C loop: its
+    errors against the reference and its CPU time (shortest of three runs)."""
     unit_model = replace(model, stop_time=case.t_end, output_interval=OUTPUT_INTERVAL)
     try:
         fmu = build_fmu(unit_model)
     except Exception as error:  # the build's own message says why
-        return f"not built ({type(error).__name__}: {first_sentence(str(error))})"
+        return Run(failure=f"not built ({type(error).__name__}: {first_sentence(str(error))})")
     names = [name for name in TIP_OUTPUTS if name in model.output_names]
     run = CUnit.load(fmu).run({}, case.t_end, OUTPUT_INTERVAL, outputs=names, repeats=3)
+    solver = solver_label(fmu)
     if not run.ok:
-        return (
-            f"failed at t = {run.failed_step * OUTPUT_INTERVAL:g} s "
-            f"({first_sentence(run.message)}; {solver_label(fmu)})"
-        )
-    return f"{tip_errors(run.outputs, truth)}, {cpu_text(run.cpu_seconds)} ({solver_label(fmu)})"
+        at = run.failed_step * OUTPUT_INTERVAL
+        return Run(failure=f"failed at t = {at:g} s ({first_sentence(run.message)}; {solver})")
+    return Run(tip_errors(run.outputs, truth), run.cpu_seconds, solver)
 
 
 def first_sentence(text: str) -> str:
@@ -158,14 +182,52 @@ def first_sentence(text: str) -> str:
     return text.split(". ")[0].split("\n")[0].replace("|", "/").strip()
 
 
+def summary(
+    labels: list[str], cases: list[str], model_rows: list[list[Run]], unit_rows: list[list[Run]]
+) -> str:
+    """What the two tables say together: the units' CPU time against the IDAS runs', in how
+    many cells the unit's errors are its model's to the figures shown, and the largest
+    change (the unit's solver error where the model's is smaller)."""
+    cells = [
+        (label, case, model, unit)
+        for label, model_row, unit_row in zip(labels, model_rows, unit_rows, strict=True)
+        for case, model, unit in zip(cases, model_row, unit_row, strict=True)
+        if not model.failure and not unit.failure
+    ]
+    if not cells:
+        return "No unit ran."
+    unit_cpu = [unit.cpu for *_, unit in cells]
+    model_cpu = [model.cpu for _, _, model, _ in cells]
+    same = sum(1 for *_, model, unit in cells if model.error_text() == unit.error_text())
+    change, where = 0.0, ""
+    for label, case, model, unit in cells:
+        for name, error in model.errors.items():
+            difference = abs(unit.errors[name] - error)
+            if math.isfinite(difference) and difference > change:
+                change = difference
+                where = f"{name} of {label} on {case}: {error:.1e} → {unit.errors[name]:.1e}"
+    failed = sum(1 for row in unit_rows for run in row if run.failure and run is not RIGID)
+    return (
+        f"The units took {cpu_text(min(unit_cpu))} to {cpu_text(max(unit_cpu))} of CPU per run "
+        f"(their models' IDAS runs {min(model_cpu):.1f}–{max(model_cpu):.1f} s). In {same} of "
+        f"{len(cells)} cells the unit's errors are its model's to the two figures shown; the "
+        f"largest change is {change:.1e} ({where})"
+        + (f"; {failed} unit(s) did not run, as their cells say." if failed else ".")
+    )
+
+
 def table(
     cases: dict[str, Case3d],
     references: dict[str, RodResult],
-    model_rows: list[list[str]],
-    unit_rows: list[list[str]],
+    labels: list[str],
+    model_rows: list[list[Run]],
+    unit_rows: list[list[Run]],
     loads: tuple[float, float],
 ) -> list[str]:
-    """The section's text: how it was measured, the references' sizes and the two tables."""
+    """The section's text: how it was measured, the references' sizes and the two tables
+    (a solver shared by every unit is said once, not in every cell)."""
+    solvers = {run.solver for row in unit_rows for run in row if run.solver}
+    shared = next(iter(solvers)) if len(solvers) == 1 else None
     lines = [
         "## 3D time response: every formulation against the 3D rod",
         "",
@@ -196,19 +258,32 @@ def table(
         "(an IDAS run, not a compiled unit's cost); — where the unit has no such output.",
         "",
         *header,
-        *("| " + " | ".join(row) + " |" for row in model_rows),
+        *(
+            "| " + " | ".join([label, *(run.text() for run in row)]) + " |"
+            for label, row in zip(labels, model_rows, strict=True)
+        ),
         "",
         "**What the unit costs.** The same models built into units (`fmubeam.fmu.build_fmu`, "
         "the motion prescribed inside), each with its default solver chosen from its "
-        "stiffness for the 0.05 s communication step (in parentheses: RK4 × substeps per "
-        "step, or Radau5 with its relative tolerance), run in a C loop of fmi2DoStep / "
+        "stiffness for the 0.05 s communication step ("
+        + (
+            f"every unit chose {shared}"
+            if shared
+            else "in parentheses: RK4 × substeps per step, or the method and its relative tolerance"
+        )
+        + "), run in a C loop of fmi2DoStep / "
         "fmi2GetReal (`CUnit` of `benchmarks/common.py`, no Python in the loop). Each cell: "
         "the unit's largest |error| u / v / w / twist at those settings against the same "
         "reference (its model's error plus its solver's), then the CPU time of the whole run "
         "(thread CPU, shortest of 3 runs).",
         "",
         *header,
-        *("| " + " | ".join(row) + " |" for row in unit_rows),
+        *(
+            "| " + " | ".join([label, *(run.text(solver=not shared) for run in row)]) + " |"
+            for label, row in zip(labels, unit_rows, strict=True)
+        ),
+        "",
+        summary(labels, list(cases), model_rows, unit_rows),
     ]
     return lines
 
@@ -227,22 +302,24 @@ def main() -> None:
     for name, case in cases.items():
         references[name] = case.reference()
         print(name, f"reference {references[name].wall_time:.0f} s", flush=True)
-    loads = os.getloadavg()[0]
-    model_rows, unit_rows = [], []
+    load = os.getloadavg()[0]
+    labels, model_rows, unit_rows = [], [], []
     for label, formulation, modes in units():
-        model_row, unit_row = [label], [label]
+        model_row, unit_row = [], []
         for name, case in cases.items():
             if modes.torsion and not case.torsion:  # the case stands for a rigid section
                 model_row.append(RIGID)
                 unit_row.append(RIGID)
                 continue
             model = case.model(formulation, modes)
-            model_row.append(model_cell(model, case, references[name]))
-            unit_row.append(unit_cell(model, case, references[name]))
-            print(label, name, model_row[-1], "|", unit_row[-1], flush=True)
+            model_row.append(model_run(model, case, references[name]))
+            unit_row.append(unit_run(model, case, references[name]))
+            print(label, name, model_row[-1].text(), "|", unit_row[-1].text(), flush=True)
+        labels.append(label)
         model_rows.append(model_row)
         unit_rows.append(unit_row)
-    lines = table(cases, references, model_rows, unit_rows, (loads, os.getloadavg()[0]))
+    loads = (load, os.getloadavg()[0])
+    lines = table(cases, references, labels, model_rows, unit_rows, loads)
     RESULTS.write_text("\n".join(lines) + "\n", encoding="utf-8")
     for document in ("validation.md", "accuracy.md"):
         path = DOCS_DIR / document

@@ -49,7 +49,7 @@ def test_the_3d_table_gives_each_unit_the_error_of_its_model_and_its_cost() -> N
     """One short case, one formulation: the compiled unit (Radau5 at 1e-6) and its model
     (IDAS at 1e-10) are the same equations, so their errors against the rod differ by no
     more than the unit's solver error, a small multiple of 1e-6 of the peak deflection."""
-    from benchmarks.response_3d import model_cell, table, unit_cell
+    from benchmarks.response_3d import model_run, table, unit_run
     from fmubeam.model.modes import Modes
     from fmubeam.studies.reference import motions
     from fmubeam.studies.reference.rod_run import simulate_rod
@@ -62,18 +62,16 @@ def test_the_3d_table_gives_each_unit_the_error_of_its_model_and_its_cost() -> N
     )  # fmt: skip
     truth.error = {name: 0.0 for name in ("tip_u", "tip_v", "tip_w", "tip_twist")}
     model = case.model("kane", Modes(2, 2, 1))
-    model_text, unit_text = model_cell(model, case, truth), unit_cell(model, case, truth)
-    number = r"(\d\.\de[+-]\d\d)"
-    model_errors = re.fullmatch(rf"{number} / {number} / {number} / — \(\d+\.\d s\)", model_text)
-    unit_errors = re.fullmatch(
-        rf"{number} / {number} / {number} / —, [\d.]+ ms \((RK4 × \d+|Radau5 [\de.-]+)\)",
-        unit_text,
-    )
-    assert model_errors and unit_errors, (model_text, unit_text)
+    model_result, unit_result = model_run(model, case, truth), unit_run(model, case, truth)
+    assert set(model_result.errors) == set(unit_result.errors) == {"tip.u", "tip.v", "tip.w"}
+    assert unit_result.solver and unit_result.cpu > 0
     peak = max(float(np.max(np.abs(truth.tip_v))), float(np.max(np.abs(truth.tip_w))))
-    for i in (1, 2, 3):  # two-digit figures: 5 % of each, plus the solver's error
-        model_error, unit_error = float(model_errors[i]), float(unit_errors[i])
-        assert abs(unit_error - model_error) <= 0.05 * model_error + 1e-4 * peak
-    lines = table({case.name: case}, {case.name: truth}, [["kane", model_text]],
-                  [["kane", unit_text]], (1.0, 1.0))  # fmt: skip
-    assert f"| kane | {unit_text} |" in lines and f"| kane | {model_text} |" in lines
+    for name, error in model_result.errors.items():
+        assert 0 < error < peak and abs(unit_result.errors[name] - error) <= 1e-4 * peak
+    lines = table({case.name: case}, {case.name: truth}, ["kane"], [[model_result]],
+                  [[unit_result]], (1.0, 1.0))  # fmt: skip
+    number = r"\d\.\de[+-]\d\d"
+    rows = [line for line in lines if line.startswith("| kane |")]
+    assert re.fullmatch(rf"\| kane \| {number} / {number} / {number} / — \(\d+\.\d s\) \|", rows[0])
+    assert re.fullmatch(rf"\| kane \| {number} / {number} / {number} / —, [\d.]+ ms \|", rows[1])
+    assert f"every unit chose {unit_result.solver}" in "\n".join(lines)
