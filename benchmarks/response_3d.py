@@ -185,9 +185,9 @@ def first_sentence(text: str) -> str:
 def summary(
     labels: list[str], cases: list[str], model_rows: list[list[Run]], unit_rows: list[list[Run]]
 ) -> str:
-    """What the two tables say together: the units' CPU time against the IDAS runs', in how
-    many cells the unit's errors are its model's to the figures shown, and the largest
-    change (the unit's solver error where the model's is smaller)."""
+    """What the two tables say together: the units' CPU time against the IDAS runs', and
+    each cell whose unit errors differ from its model's to the figures shown (the unit's
+    solver error where the model's is smaller)."""
     cells = [
         (label, case, model, unit)
         for label, model_row, unit_row in zip(labels, model_rows, unit_rows, strict=True)
@@ -198,20 +198,19 @@ def summary(
         return "No unit ran."
     unit_cpu = [unit.cpu for *_, unit in cells]
     model_cpu = [model.cpu for _, _, model, _ in cells]
+    changes = [
+        f"{name} of {label} on {case} {error:.1e} → {unit.errors[name]:.1e}"
+        for label, case, model, unit in cells
+        for name, error in model.errors.items()
+        if f"{error:.1e}" != f"{unit.errors[name]:.1e}"
+    ]
     same = sum(1 for *_, model, unit in cells if model.error_text() == unit.error_text())
-    change, where = 0.0, ""
-    for label, case, model, unit in cells:
-        for name, error in model.errors.items():
-            difference = abs(unit.errors[name] - error)
-            if math.isfinite(difference) and difference > change:
-                change = difference
-                where = f"{name} of {label} on {case}: {error:.1e} → {unit.errors[name]:.1e}"
     failed = sum(1 for row in unit_rows for run in row if run.failure and run is not RIGID)
     return (
         f"The units took {cpu_text(min(unit_cpu))} to {cpu_text(max(unit_cpu))} of CPU per run "
         f"(their models' IDAS runs {min(model_cpu):.1f}–{max(model_cpu):.1f} s). In {same} of "
-        f"{len(cells)} cells the unit's errors are its model's to the two figures shown; the "
-        f"largest change is {change:.1e} ({where})"
+        f"{len(cells)} cells the unit's errors are its model's to the two figures shown"
+        + (f"; they differ in {'; '.join(changes)}" if changes else "")
         + (f"; {failed} unit(s) did not run, as their cells say." if failed else ".")
     )
 
