@@ -75,3 +75,17 @@ def test_the_3d_table_gives_each_unit_the_error_of_its_model_and_its_cost() -> N
     assert re.fullmatch(rf"\| kane \| {number} / {number} / {number} / — \(\d+\.\d s\) \|", rows[0])
     assert re.fullmatch(rf"\| kane \| {number} / {number} / {number} / —, [\d.]+ ms \|", rows[1])
     assert f"every unit chose {unit_result.solver}" in "\n".join(lines)
+
+
+def test_a_3d_table_cell_says_why_a_unit_was_not_built(monkeypatch) -> None:
+    from benchmarks.response_3d import unit_run
+    from fmubeam.model.modes import Modes
+    from fmubeam.studies.reference import motions
+
+    case = motions.Case3d(
+        "short roll", motions.rigid_section(motions.KANE), motions.ROLLING_SPINUP, 1.0
+    )
+    monkeypatch.setenv("FMUBEAM_BUILD_MINUTES", "1e-9")  # every build is too large
+    run = unit_run(case.model("kane", Modes(1, 1, 1)), case, truth=None)
+    assert run.failure.startswith("not built (BuildTooLargeError: ") and "|" not in run.failure
+    assert run.text() == run.failure
