@@ -527,6 +527,20 @@ def test_gcc_and_clang_builds_are_two_cache_entries(
     assert cache_summary(cache).units == 0
 
 
+def linear_model(name: str, x: ca.MX, xdot: ca.MX, x0: np.ndarray, outputs: dict) -> Model:
+    """A parameterless model x' = xdot(x) from x0, with the named outputs."""
+    return dataclasses.replace(
+        decay_model(name=name),
+        x=x,
+        p=ca.MX.sym("p", 0),
+        xdot=xdot,
+        y=ca.vertcat(*outputs.values()),
+        states=tuple(Variable(f"x{i}", float(value)) for i, value in enumerate(x0)),
+        parameters=(),
+        outputs=tuple(Variable(key) for key in outputs),
+    )
+
+
 def test_dense_matrix_products_are_accumulated_by_columns_and_exact(
     fmu_cache_dir: Path,
 ) -> None:
@@ -543,16 +557,7 @@ def test_dense_matrix_products_are_accumulated_by_columns_and_exact(
     states = ca.reshape(x, 7, 2)
     xdot = ca.vec(-ca.mtimes(ca.DM(b.T), ca.mtimes(ca.DM(b), states)))
     x0 = rng.standard_normal(14)
-    model = dataclasses.replace(
-        decay_model(name="products"),
-        x=x,
-        p=ca.MX.sym("p", 0),
-        xdot=xdot,
-        y=ca.vertcat(x[0], x[13]),
-        states=tuple(Variable(f"x{i}", float(x0[i])) for i in range(14)),
-        parameters=(),
-        outputs=(Variable("first"), Variable("last")),
-    )
+    model = linear_model("products", x, xdot, x0, {"first": x[0], "last": x[13]})
     source = generate_equations(model, "products", derivatives=False).source
     assert "zi[j] += (x0[j]*y0 + x1[j]*y1) + (x2[j]*y2 + x3[j]*y3);" in source
     assert "z[j + i*nrow_x] += x[j + k*nrow_x] * y[k + i*ncol_x];" not in source
@@ -575,16 +580,7 @@ def oscillator_model(velocity_factor: float) -> tuple[Model, np.ndarray, np.ndar
         velocity_factor * v, -ca.mtimes(ca.DM(stiffness), q) - ca.mtimes(ca.DM(damping), v)
     )
     x0 = rng.standard_normal(6)
-    model = dataclasses.replace(
-        decay_model(name=f"oscillator{int(velocity_factor)}"),
-        x=x,
-        p=ca.MX.sym("p", 0),
-        xdot=xdot,
-        y=ca.vertcat(x[0], x[5]),
-        states=tuple(Variable(f"x{i}", float(x0[i])) for i in range(6)),
-        parameters=(),
-        outputs=(Variable("q0"), Variable("v2")),
-    )
+    model = linear_model(f"oscillator{int(velocity_factor)}", x, xdot, x0, {"q0": x[0], "v2": x[5]})
     zero, eye = np.zeros((3, 3)), np.eye(3)
     matrix = np.block([[zero, velocity_factor * eye], [-stiffness, -damping]])
     return model, matrix, x0
