@@ -351,7 +351,9 @@ def test_damped_free_vibration_decays_at_zeta_omega() -> None:
     assert rate == pytest.approx(0.005 * omega_1, rel=5e-3)
 
 
-@pytest.mark.parametrize("key", ["kane", "nonlinear", "exact"])
+@pytest.mark.parametrize(
+    "key", ["kane", "nonlinear", pytest.param("exact", marks=pytest.mark.slow)]
+)
 def test_damping_never_adds_energy_and_spares_the_rigid_rotation(key: str) -> None:
     """A free hub spinning with a vibrating damped beam and a tip body: the angular momentum
     stays, the energy never grows, and it falls towards that of the rigid rotation with the
@@ -520,7 +522,7 @@ inputs = { "hub.omega[3]" = 0.2, "hub.alpha[2]" = 0.01, "hub.accel[1]" = 0.05 }
 """
 
 
-@pytest.mark.parametrize("key", ["kane", "exact"])
+@pytest.mark.parametrize("key", ["kane", pytest.param("exact", marks=pytest.mark.slow)])
 def test_a_scene_with_tip_damping_and_mount_gives_a_unit_that_matches_the_model(
     tmp_path, fmu_cache_dir, key: str
 ) -> None:

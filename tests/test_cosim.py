@@ -274,6 +274,7 @@ def test_cosim_command_keeps_the_partial_result_and_the_reason_when_a_unit_fails
     assert 0.0 < table["time"][-1] < 20.0 and np.all(np.isfinite(table["bus.bus.omega"]))
 
 
+@pytest.mark.slow
 def test_gyro_bias_offsets_the_final_attitude_by_kd_bias_over_kp(craft_units):
     """At rest the PD law balances kp·e against kd·bias: e = kd·b/kp = (2ζ/ωn)·b."""
     bias = 1e-4
