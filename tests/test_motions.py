@@ -7,6 +7,8 @@ rod on the cases without a panel (slow)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -35,13 +37,15 @@ from fmubeam.studies.validation.report import (
 )
 from tests.test_reference_rod import GJ, KANE, RHO_IP
 
-SCENE_MOTION = BaseMotion(dict(load_scene("models/kane_base_motion_3d.toml").inputs))
+SCENE_MOTION = BaseMotion(
+    dict(load_scene(Path(__file__).parents[1] / "models" / "kane_base_motion_3d.toml").inputs)
+)
 
 
 def test_the_slew_turns_by_its_angle_and_ends_at_rest() -> None:
     angle, duration = 1.0, 10.0
     turned, _ = quad(lambda t: slew_rate(t, angle, duration), 0.0, 15.0, points=[duration])
-    assert turned == pytest.approx(angle, rel=1e-12)
+    assert turned == pytest.approx(angle, rel=1e-8)  # quad's own relative tolerance
     assert slew_rate(duration, angle, duration) == 0.0 and slew_rate(12.0, angle, duration) == 0.0
 
 
@@ -68,7 +72,7 @@ def test_a_prescribed_model_is_the_model_fed_the_same_inputs() -> None:
 
 
 def test_the_scene_signals_as_closed_forms_are_the_scene_signals() -> None:
-    scene = load_scene("models/kane_base_motion_3d.toml")
+    scene = load_scene(Path(__file__).parents[1] / "models" / "kane_base_motion_3d.toml")
     t, times = ca.MX.sym("t"), np.linspace(0.0, 20.0, 41)
     for signal in scene.inputs.values():
         closed = ca.Function("s", [t], [signal(t)])
